@@ -1,0 +1,87 @@
+//! VQC policy cost per environment step: the forward pass (`logits`) and the
+//! forward pass plus one gradient (`backward`, which recomputes the forward
+//! itself) with adjoint differentiation and with the parameter-shift rule,
+//! over d = 4..10 qubits and L = 1..5 layers.
+//!
+//! `cargo bench --bench policy_vqc`; filter e.g. with `-- d4_L3`.
+
+use std::hint::black_box;
+use std::time::Duration;
+
+use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+
+use cpsbench::policy::Policy;
+use cpsbench::policy::quantum::GradMethod;
+use cpsbench::policy::vqc::{Vqc, VqcConfig};
+use cpsbench::rng;
+
+/// A handful of observations cycled through, so every call re-encodes.
+fn observations(d: usize) -> Vec<Vec<f64>> {
+    let mut r = rng::stream(7, "bench-obs");
+    (0..64)
+        .map(|_| (0..d).map(|_| rng::uniform(&mut r, -1.0, 1.0)).collect())
+        .collect()
+}
+
+fn policy(d: usize, layers: usize, grad: GradMethod) -> Vqc {
+    let cfg = VqcConfig {
+        layers,
+        grad,
+        ..Default::default()
+    };
+    Vqc::new(d, 2, &vec![1.0; d], &cfg, &mut rng::stream(0, "bench-init")).unwrap()
+}
+
+fn bench(c: &mut Criterion) {
+    let cases: Vec<(usize, usize)> = (4..=10)
+        .flat_map(|d| (1..=5).map(move |l| (d, l)))
+        .collect();
+
+    let mut g = c.benchmark_group("vqc_forward");
+    for &(d, l) in &cases {
+        let mut p = policy(d, l, GradMethod::Adjoint);
+        let obs = observations(d);
+        let mut logits = [0.0; 2];
+        let mut i = 0;
+        g.bench_function(BenchmarkId::from_parameter(format!("d{d}_L{l}")), |b| {
+            b.iter(|| {
+                i = (i + 1) % obs.len();
+                p.logits(black_box(&obs[i]), None, &mut logits);
+                black_box(logits[1])
+            })
+        });
+    }
+    g.finish();
+
+    for (name, method) in [
+        ("vqc_forward_adjoint", GradMethod::Adjoint),
+        ("vqc_forward_shift", GradMethod::ParameterShift),
+    ] {
+        let mut g = c.benchmark_group(name);
+        for &(d, l) in &cases {
+            let mut p = policy(d, l, method);
+            let obs = observations(d);
+            let mut grad = vec![0.0; p.num_params()];
+            let dlogits = [0.4, -0.4];
+            let mut i = 0;
+            g.bench_function(BenchmarkId::from_parameter(format!("d{d}_L{l}")), |b| {
+                b.iter(|| {
+                    i = (i + 1) % obs.len();
+                    p.backward(black_box(&obs[i]), &dlogits, &mut grad);
+                    black_box(grad[0])
+                })
+            });
+        }
+        g.finish();
+    }
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default()
+        .sample_size(20)
+        .warm_up_time(Duration::from_millis(100))
+        .measurement_time(Duration::from_millis(300));
+    targets = bench
+}
+criterion_main!(benches);

@@ -1,0 +1,227 @@
+//! `cpsbench eval` and `cpsbench act`: inspecting and evaluating a saved policy.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use clap::Args;
+
+use super::NoiseArgs;
+use crate::eval::{self, EvalSummary};
+use crate::plant::{Backend, PlantSpec, spec};
+use crate::policy::store;
+use crate::train::TrainConfig;
+
+/// Flags of `cpsbench eval`.
+#[derive(Debug, Args)]
+pub struct EvalArgs {
+    /// A policy file written by `cpsbench train` (policy_*.safetensors).
+    #[arg(long)]
+    pub policy: PathBuf,
+    /// Plant to evaluate on; default: the plant the policy was trained on.
+    #[arg(long)]
+    pub plant: Option<String>,
+    /// Dynamics backend; default: the one the policy was trained on.
+    #[arg(long, value_enum)]
+    pub backend: Option<Backend>,
+    /// Evaluation rollouts M per σ and seed.
+    #[arg(long, default_value_t = 100)]
+    pub episodes: usize,
+    /// Observation-noise levels σ to evaluate at (comma list).
+    #[arg(long, default_value = "0")]
+    pub noise: String,
+    /// Evaluation seeds (comma list); each gives M fresh episodes, disjoint from training episodes.
+    #[arg(long, default_value = "0")]
+    pub seeds: String,
+    /// Take the most probable action instead of sampling from π.
+    #[arg(long)]
+    pub greedy: bool,
+    /// Print JSON (one object for one σ and seed, else an array) instead of a table.
+    #[arg(long)]
+    pub json: bool,
+    /// Other noise and fault settings applied during evaluation.
+    #[command(flatten)]
+    pub faults: EvalFaults,
+}
+
+/// The fault flags of [`NoiseArgs`] minus `--noise` (which is a σ list here).
+#[derive(Debug, Args)]
+pub struct EvalFaults {
+    /// Process-noise std per state dimension (comma list or one value).
+    #[arg(long, value_name = "STD[,STD...]")]
+    pub process_noise: Option<String>,
+    /// Measurement-noise std per observation dimension (comma list or one value).
+    #[arg(long, value_name = "STD[,STD...]")]
+    pub obs_noise: Option<String>,
+}
+
+/// Loads a policy file and works out the plant and backend it belongs to.
+pub fn open_policy(
+    path: &std::path::Path,
+    plant: Option<&str>,
+) -> anyhow::Result<(store::Loaded, Arc<PlantSpec>, Option<TrainConfig>)> {
+    let loaded = store::load(path)?;
+    let tc: Option<TrainConfig> = loaded
+        .metadata
+        .get("train_config")
+        .and_then(|s| serde_json::from_str(s).ok());
+    let plant_name = plant
+        .map(str::to_string)
+        .or_else(|| tc.as_ref().map(|t| t.plant.clone()))
+        .or_else(|| loaded.metadata.get("plant").cloned())
+        .ok_or_else(|| {
+            anyhow::anyhow!(
+                "{} does not say which plant it was trained on; pass --plant",
+                path.display()
+            )
+        })?;
+    let spec = Arc::new(spec::resolve(&plant_name)?);
+    if spec.obs_dim() != loaded.policy.obs_dim()
+        || spec.num_actions() != loaded.policy.num_actions()
+    {
+        anyhow::bail!(
+            "policy {} expects {} observations and {} actions, but plant `{}` has {} and {}",
+            path.display(),
+            loaded.policy.obs_dim(),
+            loaded.policy.num_actions(),
+            spec.name(),
+            spec.obs_dim(),
+            spec.num_actions()
+        );
+    }
+    Ok((loaded, spec, tc))
+}
+
+/// Runs `cpsbench eval`.
+pub fn run(a: EvalArgs) -> anyhow::Result<()> {
+    let (mut loaded, spec, tc) = open_policy(&a.policy, a.plant.as_deref())?;
+    let backend = a
+        .backend
+        .or(tc.as_ref().map(|t| t.backend))
+        .unwrap_or_default();
+    let sigmas = eval::parse_sigmas(&a.noise)?;
+    let seeds: Vec<u64> = a
+        .seeds
+        .split(',')
+        .map(|s| {
+            s.trim()
+                .parse::<u64>()
+                .map_err(|_| anyhow::anyhow!("--seeds: `{s}` is not a seed (non-negative integer)"))
+        })
+        .collect::<Result<_, _>>()?;
+    if a.episodes == 0 {
+        anyhow::bail!("--episodes must be at least 1");
+    }
+    let base = NoiseArgs {
+        process_noise: a.faults.process_noise.clone(),
+        obs_noise: a.faults.obs_noise.clone(),
+        ..Default::default()
+    }
+    .to_config()?;
+    let mut rows: Vec<(u64, EvalSummary)> = Vec::new();
+    for seed in &seeds {
+        for (j, s) in sigmas.iter().enumerate() {
+            let r = eval::evaluate(
+                loaded.policy.as_mut(),
+                &spec,
+                backend,
+                &base,
+                *s,
+                j,
+                a.episodes,
+                *seed,
+                a.greedy,
+                None,
+            )?;
+            rows.push((*seed, r));
+        }
+    }
+    if a.json {
+        let objs: Vec<serde_json::Value> = rows
+            .iter()
+            .map(|(seed, r)| {
+                serde_json::json!({
+                    "sigma": r.sigma, "seed": seed, "episodes": r.episodes,
+                    "mean_return": r.mean_return, "std_return": r.std_return,
+                    "success_rate": r.success_rate, "mean_length": r.mean_length,
+                    "greedy": r.greedy,
+                })
+            })
+            .collect();
+        if objs.len() == 1 {
+            println!("{}", serde_json::to_string_pretty(&objs[0])?);
+        } else {
+            println!("{}", serde_json::to_string_pretty(&objs)?);
+        }
+    } else {
+        println!(
+            "{} on {} ({:?} backend), {} actions, M = {} episodes per σ and seed",
+            a.policy.display(),
+            spec.name(),
+            backend,
+            if a.greedy {
+                "greedy (argmax)"
+            } else {
+                "sampled"
+            },
+            a.episodes
+        );
+        println!("| seed | σ | mean return ± std | success rate | mean length |");
+        println!("|---|---|---|---|---|");
+        for (seed, r) in &rows {
+            println!(
+                "| {seed} | {} | {:.1} ± {:.1} | {:.3} | {:.1} |",
+                r.sigma, r.mean_return, r.std_return, r.success_rate, r.mean_length
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Flags of `cpsbench act`.
+#[derive(Debug, Args)]
+pub struct ActArgs {
+    /// A policy file written by `cpsbench train`.
+    #[arg(long)]
+    pub policy: PathBuf,
+    /// The observation, as a comma list in the plant's observation order.
+    #[arg(long, allow_hyphen_values = true)]
+    pub obs: String,
+}
+
+/// Runs `cpsbench act`: prints π(·|obs) (and a VQC's raw readout) as JSON.
+pub fn run_act(a: ActArgs) -> anyhow::Result<()> {
+    let mut loaded = store::load(&a.policy)?;
+    let obs: Vec<f64> = a
+        .obs
+        .split(',')
+        .map(|t| {
+            t.trim()
+                .parse::<f64>()
+                .map_err(|_| anyhow::anyhow!("--obs: `{}` is not a number", t.trim()))
+        })
+        .collect::<Result<_, _>>()?;
+    let p = loaded.policy.as_mut();
+    if obs.len() != p.obs_dim() {
+        anyhow::bail!(
+            "--obs needs {} values for this policy, got {}",
+            p.obs_dim(),
+            obs.len()
+        );
+    }
+    let mut logits = vec![0.0; p.num_actions()];
+    p.logits(&obs, None, &mut logits);
+    let mut probs = vec![0.0; logits.len()];
+    crate::policy::softmax(&logits, &mut probs);
+    let mut out = serde_json::json!({
+        "kind": p.kind(),
+        "obs": obs,
+        "logits": logits,
+        "probs": probs,
+        "greedy_action": crate::policy::argmax(&probs),
+    });
+    if let Some(r) = p.last_readout() {
+        out["readout"] = serde_json::json!(r);
+    }
+    println!("{}", serde_json::to_string_pretty(&out)?);
+    Ok(())
+}

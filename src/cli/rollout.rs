@@ -1,0 +1,199 @@
+//! `cpsbench rollout`.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use clap::Args;
+
+use super::NoiseArgs;
+use crate::noise::parse_list;
+use crate::plant::{Backend, Env, spec};
+use crate::rollout::{Controller, Dump, episode_seed, mean_std, read_script, run_episode};
+
+/// Flags of `cpsbench rollout`.
+#[derive(Debug, Args)]
+pub struct RolloutArgs {
+    /// Plant: a name from `cpsbench plants` or a path to a plant .toml file.
+    #[arg(long, default_value = "cartpole")]
+    pub plant: String,
+    /// Dynamics: the rapier2d multibody world, or the closed-form reference equations.
+    #[arg(long, value_enum, default_value_t = Backend::Rapier)]
+    pub backend: Backend,
+    /// Controller: `random` (uniform actions), `zero` (the no-op action, or action 0),
+    /// `scripted:FILE` (one action index per line), or a trained `policy_*.safetensors` file.
+    #[arg(long, default_value = "random")]
+    pub policy: String,
+    /// Take the most probable action of a trained policy instead of sampling.
+    #[arg(long)]
+    pub greedy: bool,
+    /// Initial state x_0 as a comma list in the plant's state order (see `cpsbench plants NAME`),
+    /// instead of drawing it from the start distribution.
+    #[arg(long, value_name = "X0,X1,...")]
+    pub init: Option<String>,
+    /// Number of episodes.
+    #[arg(long, default_value_t = 1)]
+    pub episodes: usize,
+    /// Seed; episode e uses a stream derived from (seed, e).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Write every step (true state, observation, action, reward, flags) to this CSV file.
+    #[arg(long, value_name = "FILE.csv")]
+    pub dump: Option<PathBuf>,
+    /// Noise and fault settings.
+    #[command(flatten)]
+    pub noise: NoiseArgs,
+}
+
+/// Runs the episodes and prints a summary.
+pub fn run(a: RolloutArgs) -> anyhow::Result<()> {
+    if a.episodes == 0 {
+        anyhow::bail!("--episodes must be at least 1");
+    }
+    let spec = Arc::new(spec::resolve(&a.plant)?);
+    let mut env = Env::new(spec.clone(), a.backend, &a.noise.to_config()?)?;
+    let init = a
+        .init
+        .as_deref()
+        .map(|s| parse_list_signed(s, "--init"))
+        .transpose()?;
+    if let Some(i) = &init
+        && i.len() != spec.state_dim()
+    {
+        anyhow::bail!(
+            "--init needs {} values ({}), got {}",
+            spec.state_dim(),
+            spec.state_names().join(", "),
+            i.len()
+        );
+    }
+    let mut ctrl = make_controller(&a.policy, &env, a.seed, a.greedy)?;
+    if let Some(p) = &a.dump {
+        crate::io::ensure_writable_dir(
+            p.parent()
+                .filter(|d| !d.as_os_str().is_empty())
+                .unwrap_or(std::path::Path::new(".")),
+        )?;
+    }
+    let mut dump = a.dump.as_ref().map(|_| Dump::new(&env));
+    let mut results = Vec::new();
+    for e in 0..a.episodes {
+        let r = run_episode(
+            &mut env,
+            &mut ctrl,
+            episode_seed(a.seed, e as u64),
+            init.as_deref(),
+            e,
+            dump.as_mut(),
+            |_, _, _| {},
+        )?;
+        results.push(r);
+    }
+    if let (Some(p), Some(d)) = (&a.dump, &dump) {
+        crate::io::write_text(p, &d.text)?;
+    }
+    let returns: Vec<f64> = results.iter().map(|r| r.ret).collect();
+    let lengths: Vec<f64> = results.iter().map(|r| r.length as f64).collect();
+    let (m, s) = mean_std(&returns);
+    let (ml, _) = mean_std(&lengths);
+    let term = results.iter().filter(|r| r.terminated).count();
+    let trunc = results
+        .iter()
+        .filter(|r| r.truncated && !r.terminated)
+        .count();
+    let div = results.iter().filter(|r| r.diverged).count();
+    println!(
+        "{} on {} ({:?} backend), policy {}, {} episode(s), seed {}",
+        spec.name(),
+        spec.source,
+        a.backend,
+        a.policy,
+        a.episodes,
+        a.seed
+    );
+    if a.episodes <= 10 {
+        for (i, r) in results.iter().enumerate() {
+            println!(
+                "  episode {i}: return {:.3}, length {}{}",
+                r.ret,
+                r.length,
+                if r.diverged {
+                    " (diverged)"
+                } else if r.terminated {
+                    " (terminated)"
+                } else {
+                    " (truncated)"
+                }
+            );
+        }
+    }
+    println!(
+        "return {m:.3} ± {s:.3} (min {:.3}, max {:.3}); mean length {ml:.1}; {term} terminated, {trunc} reached the horizon{}",
+        returns.iter().cloned().fold(f64::INFINITY, f64::min),
+        returns.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
+        if div > 0 {
+            format!(", {div} diverged")
+        } else {
+            String::new()
+        }
+    );
+    if let Some(p) = &a.dump {
+        println!("wrote {}", p.display());
+    }
+    Ok(())
+}
+
+/// Like [`parse_list`] but allows negative values (states, not standard deviations).
+fn parse_list_signed(s: &str, flag: &str) -> anyhow::Result<Vec<f64>> {
+    let v = parse_list(s, flag)?;
+    if v.iter().any(|x| !x.is_finite()) {
+        anyhow::bail!("{flag}: values must be finite");
+    }
+    Ok(v)
+}
+
+/// Builds the controller named by `--policy`.
+pub fn make_controller(
+    name: &str,
+    env: &Env,
+    seed: u64,
+    greedy: bool,
+) -> anyhow::Result<Controller> {
+    let n = env.num_actions();
+    if name == "random" {
+        Ok(Controller::Random(crate::rng::stream(
+            seed,
+            "random-policy",
+        )))
+    } else if name == "zero" {
+        let noop = env
+            .spec()
+            .action_levels
+            .iter()
+            .position(|l| l.iter().all(|x| *x == 0.0))
+            .unwrap_or(0);
+        Ok(Controller::Zero(noop))
+    } else if let Some(f) = name.strip_prefix("scripted:") {
+        Ok(Controller::Scripted(read_script(f, n)?))
+    } else if name.ends_with(".safetensors") {
+        let loaded = crate::policy::store::load(std::path::Path::new(name))?;
+        let p = loaded.policy;
+        if p.obs_dim() != env.obs_dim() || p.num_actions() != n {
+            anyhow::bail!(
+                "policy {name} expects {} observations and {} actions; plant `{}` has {} and {n}",
+                p.obs_dim(),
+                p.num_actions(),
+                env.spec().name(),
+                env.obs_dim()
+            );
+        }
+        Ok(Controller::Policy {
+            policy: p,
+            rng: crate::rng::stream(seed, "policy-actions"),
+            greedy,
+        })
+    } else {
+        anyhow::bail!(
+            "unknown --policy `{name}`: expected random, zero, scripted:FILE or a policy .safetensors file"
+        )
+    }
+}

@@ -1,0 +1,188 @@
+//! `cpsbench train`: one training run into `<out>/<exp>/`.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::{Deserialize, Serialize};
+
+use super::NoiseArgs;
+use crate::noise::NoiseConfig;
+use crate::plant::spec;
+use crate::train::{self, EpisodeLog, Observer, TrainConfig};
+
+/// Flags of `cpsbench train`.
+#[derive(Debug, Args)]
+pub struct TrainArgs {
+    /// Training options.
+    #[command(flatten)]
+    pub config: TrainConfig,
+    /// Experiment name: the run is written to `<out>/<exp>/`.
+    #[arg(long, default_value = "run")]
+    pub exp: String,
+    /// Output folder for runs.
+    #[arg(long, default_value = "results/runs")]
+    pub out: PathBuf,
+    /// Rerun the configuration stored in a run's config.json (gives a bit-identical reward_log.csv).
+    /// Only --exp, --out and --quiet may be combined with it.
+    #[arg(long, value_name = "config.json")]
+    pub from_config: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+    /// Noise and fault settings during training (besides --noise).
+    #[command(flatten)]
+    pub faults: NoiseArgs,
+}
+
+/// The full resolved configuration of a run, written as `config.json`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct RunConfig {
+    /// Version of cpsbench that wrote it.
+    pub cpsbench_version: String,
+    /// Experiment name.
+    pub exp: String,
+    /// Training options.
+    pub train: TrainConfig,
+    /// Noise and faults (σ is `train.noise`).
+    pub noise: NoiseConfig,
+    /// Where the plant came from.
+    pub plant_source: String,
+    /// Trainable parameter count.
+    pub num_params: usize,
+}
+
+/// Runs `cpsbench train`.
+pub fn run(a: TrainArgs, given: &[String]) -> anyhow::Result<()> {
+    let (cfg, noise) = match &a.from_config {
+        Some(p) => {
+            let allowed = ["from_config", "exp", "out", "quiet"];
+            if let Some(bad) = given.iter().find(|g| !allowed.contains(&g.as_str())) {
+                anyhow::bail!(
+                    "--{} cannot be combined with --from-config (the file fixes the whole configuration)",
+                    bad.replace('_', "-")
+                );
+            }
+            let text = std::fs::read_to_string(p)
+                .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", p.display()))?;
+            let rc: RunConfig =
+                serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
+            (rc.train, rc.noise)
+        }
+        None => (a.config.clone(), a.faults.to_config()?),
+    };
+    cfg.validate()?;
+    let spec = Arc::new(spec::resolve(&cfg.plant)?);
+    let dir = train::run_dir(&a.out, &a.exp);
+    crate::io::ensure_writable_dir(&dir)?;
+    let bar = if a.quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(cfg.episodes as u64)
+    };
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{spinner} {prefix} [{bar:30}] {pos}/{len} episodes  {msg}  ({elapsed}, ETA {eta})",
+        )
+        .expect("template")
+        .progress_chars("=> "),
+    );
+    bar.set_prefix(format!("{} {:?}", spec.name(), cfg.agent).to_lowercase());
+    let mut prog = Progress {
+        bar: bar.clone(),
+        recent: Vec::new(),
+    };
+    let outcome = train::train(&cfg, spec.clone(), &noise, &mut prog)?;
+    bar.finish_and_clear();
+    let rc = RunConfig {
+        cpsbench_version: env!("CARGO_PKG_VERSION").into(),
+        exp: a.exp.clone(),
+        train: cfg.clone(),
+        noise,
+        plant_source: spec.source.clone(),
+        num_params: outcome.policy.num_params(),
+    };
+    save_run(&dir, &rc, &outcome)?;
+    print_summary(&dir, &rc, &outcome.log, outcome.seconds, outcome.env_steps);
+    Ok(())
+}
+
+/// Writes config.json, reward_log.csv, timing.json and the policy into `dir`.
+pub fn save_run(dir: &Path, rc: &RunConfig, outcome: &train::TrainOutcome) -> anyhow::Result<()> {
+    crate::io::write_json(&dir.join("config.json"), rc)?;
+    crate::io::write_text(
+        &dir.join("reward_log.csv"),
+        &train::reward_log_csv(&outcome.log),
+    )?;
+    let mut meta = BTreeMap::new();
+    meta.insert("plant".into(), rc.train.plant.clone());
+    meta.insert("train_config".into(), serde_json::to_string(&rc.train)?);
+    let name = format!("policy_{}.safetensors", outcome.policy.kind());
+    crate::policy::store::save(outcome.policy.as_ref(), &dir.join(name), &meta)?;
+    crate::io::write_json(
+        &dir.join("timing.json"),
+        &serde_json::json!({
+            "train_seconds": outcome.seconds,
+            "env_steps": outcome.env_steps,
+            "us_per_step": outcome.seconds * 1e6 / outcome.env_steps.max(1) as f64,
+        }),
+    )?;
+    Ok(())
+}
+
+fn print_summary(dir: &Path, rc: &RunConfig, log: &[EpisodeLog], seconds: f64, steps: usize) {
+    let n = log.len();
+    let last: Vec<f64> = log[n.saturating_sub(100)..].iter().map(|r| r.ret).collect();
+    let ma10: f64 = log[n.saturating_sub(10)..]
+        .iter()
+        .map(|r| r.ret)
+        .sum::<f64>()
+        / log[n.saturating_sub(10)..].len() as f64;
+    let (m, s) = crate::rollout::mean_std(&last);
+    println!(
+        "trained {:?} ({} parameters) on {} for {} episodes in {:.2} s ({} env steps, {:.2} µs/step)",
+        rc.train.agent,
+        rc.num_params,
+        rc.train.plant,
+        n,
+        seconds,
+        steps,
+        seconds * 1e6 / steps.max(1) as f64
+    );
+    println!(
+        "training return: last-{} mean {m:.1} ± {s:.1}, final MA(10) {ma10:.1}",
+        last.len()
+    );
+    println!(
+        "wrote {}/{{config.json, reward_log.csv, timing.json, policy_*.safetensors}}",
+        dir.display()
+    );
+    println!(
+        "evaluate with: cpsbench eval --policy {}/policy_{}.safetensors",
+        dir.display(),
+        if rc.train.agent == crate::train::AgentKind::Classical {
+            "classical"
+        } else {
+            "quantum"
+        }
+    );
+}
+
+struct Progress {
+    bar: ProgressBar,
+    recent: Vec<f64>,
+}
+
+impl Observer for Progress {
+    fn episode_done(&mut self, row: &EpisodeLog) {
+        self.recent.push(row.ret);
+        let k = self.recent.len().saturating_sub(10);
+        let ma = self.recent[k..].iter().sum::<f64>() / (self.recent.len() - k) as f64;
+        self.bar
+            .set_message(format!("return {:.0}, MA(10) {ma:.1}", row.ret));
+        self.bar.inc(1);
+    }
+}

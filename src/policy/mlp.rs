@@ -1,0 +1,276 @@
+//! The classical policy (paper eq. 6-7): two tanh hidden layers of equal
+//! width and a linear output,
+//!
+//! ```text
+//! h1 = tanh(W1 s + b1),  h2 = tanh(W2 h1 + b2),  logits = W3 h2 + b3.
+//! ```
+//!
+//! Parameters are laid out as a PyTorch `nn.Sequential(Linear, Tanh, Linear,
+//! Tanh, Linear)` state_dict — `0.weight` [h, d], `0.bias` [h], `2.weight`
+//! [h, h], `2.bias` [h], `4.weight` [k, h], `4.bias` [k], row-major — so an
+//! exported `.safetensors` file loads straight into PyTorch. With d = 4,
+//! h = 64, k = 2 that is 4,610 parameters. Initialisation matches
+//! `nn.Linear`: weights and biases uniform in ±1/√fan_in.
+//!
+//! The same type with k = 1 is the learned value baseline b_t ≈ V(s_t).
+
+use std::collections::BTreeMap;
+
+use super::{Policy, TensorInfo};
+use crate::rng::{self, Rng};
+
+/// A 2-hidden-layer tanh MLP.
+#[derive(Debug, Clone)]
+pub struct Mlp {
+    d: usize,
+    h: usize,
+    k: usize,
+    params: Vec<f64>,
+    h1: Vec<f64>,
+    h2: Vec<f64>,
+    g2: Vec<f64>,
+    g1: Vec<f64>,
+}
+
+impl Mlp {
+    /// Parameter count for input `d`, width `h`, outputs `k`.
+    pub fn param_count(d: usize, h: usize, k: usize) -> usize {
+        h * d + h + h * h + h + k * h + k
+    }
+
+    /// A freshly initialised network (PyTorch `nn.Linear` initialisation).
+    pub fn new(d: usize, h: usize, k: usize, rng: &mut Rng) -> Self {
+        let mut params = Vec::with_capacity(Self::param_count(d, h, k));
+        for (fan_in, n) in [(d, h * d + h), (h, h * h + h), (h, k * h + k)] {
+            let bound = 1.0 / (fan_in as f64).sqrt();
+            for _ in 0..n {
+                params.push(rng::uniform(rng, -bound, bound));
+            }
+        }
+        Self::from_params(d, h, k, params).expect("sizes match")
+    }
+
+    /// Rebuilds a network from its flat parameters (e.g. loaded from `.safetensors`).
+    pub fn from_params(d: usize, h: usize, k: usize, params: Vec<f64>) -> anyhow::Result<Self> {
+        let want = Self::param_count(d, h, k);
+        if params.len() != want {
+            anyhow::bail!(
+                "MLP {d}→{h}→{h}→{k} needs {want} parameters, got {}",
+                params.len()
+            );
+        }
+        Ok(Mlp {
+            d,
+            h,
+            k,
+            params,
+            h1: vec![0.0; h],
+            h2: vec![0.0; h],
+            g2: vec![0.0; h],
+            g1: vec![0.0; h],
+        })
+    }
+
+    /// Hidden width.
+    pub fn hidden(&self) -> usize {
+        self.h
+    }
+
+    fn offsets(&self) -> [usize; 6] {
+        let (d, h, k) = (self.d, self.h, self.k);
+        let w1 = 0;
+        let b1 = w1 + h * d;
+        let w2 = b1 + h;
+        let b2 = w2 + h * h;
+        let w3 = b2 + h;
+        let b3 = w3 + k * h;
+        [w1, b1, w2, b2, w3, b3]
+    }
+
+    fn forward(&mut self, s: &[f64], out: &mut [f64]) {
+        let (d, h, k) = (self.d, self.h, self.k);
+        let [w1, b1, w2, b2, w3, b3] = self.offsets();
+        let p = &self.params;
+        for i in 0..h {
+            let row = &p[w1 + i * d..w1 + (i + 1) * d];
+            let z = p[b1 + i] + row.iter().zip(s).map(|(w, x)| w * x).sum::<f64>();
+            self.h1[i] = z.tanh();
+        }
+        for i in 0..h {
+            let row = &p[w2 + i * h..w2 + (i + 1) * h];
+            let z = p[b2 + i] + dot(row, &self.h1);
+            self.h2[i] = z.tanh();
+        }
+        for (j, o) in out.iter_mut().enumerate().take(k) {
+            let row = &p[w3 + j * h..w3 + (j + 1) * h];
+            *o = p[b3 + j] + dot(row, &self.h2);
+        }
+    }
+}
+
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    // Four accumulators let the compiler vectorise without reassociating one sum.
+    let mut acc = [0.0; 4];
+    let chunks = a.len() / 4;
+    for c in 0..chunks {
+        for l in 0..4 {
+            acc[l] += a[4 * c + l] * b[4 * c + l];
+        }
+    }
+    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+    for i in chunks * 4..a.len() {
+        s += a[i] * b[i];
+    }
+    s
+}
+
+impl Policy for Mlp {
+    fn kind(&self) -> &'static str {
+        "classical"
+    }
+    fn obs_dim(&self) -> usize {
+        self.d
+    }
+    fn num_actions(&self) -> usize {
+        self.k
+    }
+    fn params(&self) -> &[f64] {
+        &self.params
+    }
+    fn params_mut(&mut self) -> &mut [f64] {
+        &mut self.params
+    }
+    fn layout(&self) -> Vec<TensorInfo> {
+        let (d, h, k) = (self.d, self.h, self.k);
+        let o = self.offsets();
+        let t = |name: &str, shape: Vec<usize>, offset| TensorInfo {
+            name: name.into(),
+            shape,
+            offset,
+        };
+        vec![
+            t("0.weight", vec![h, d], o[0]),
+            t("0.bias", vec![h], o[1]),
+            t("2.weight", vec![h, h], o[2]),
+            t("2.bias", vec![h], o[3]),
+            t("4.weight", vec![k, h], o[4]),
+            t("4.bias", vec![k], o[5]),
+        ]
+    }
+    fn metadata(&self) -> BTreeMap<String, String> {
+        BTreeMap::from([
+            (
+                "architecture".into(),
+                "nn.Sequential(Linear, Tanh, Linear, Tanh, Linear)".into(),
+            ),
+            ("obs_dim".into(), self.d.to_string()),
+            ("hidden".into(), self.h.to_string()),
+            ("num_actions".into(), self.k.to_string()),
+        ])
+    }
+    fn logits(&mut self, obs: &[f64], _noise: Option<&mut Rng>, logits: &mut [f64]) {
+        self.forward(obs, logits);
+    }
+    fn backward(&mut self, obs: &[f64], dlogits: &[f64], grad: &mut [f64]) {
+        let (d, h, k) = (self.d, self.h, self.k);
+        let mut out = [0.0; 16];
+        if k <= 16 {
+            self.forward(obs, &mut out[..k]);
+        } else {
+            let mut v = vec![0.0; k];
+            self.forward(obs, &mut v);
+        }
+        let [w1, b1, w2, b2, w3, b3] = self.offsets();
+        let p = &self.params;
+        // Output layer.
+        self.g2.iter_mut().for_each(|g| *g = 0.0);
+        for j in 0..k {
+            let dj = dlogits[j];
+            grad[b3 + j] += dj;
+            let row = w3 + j * h;
+            for i in 0..h {
+                grad[row + i] += dj * self.h2[i];
+                self.g2[i] += dj * p[row + i];
+            }
+        }
+        for i in 0..h {
+            self.g2[i] *= 1.0 - self.h2[i] * self.h2[i];
+        }
+        // Second hidden layer.
+        self.g1.iter_mut().for_each(|g| *g = 0.0);
+        for i in 0..h {
+            let gi = self.g2[i];
+            grad[b2 + i] += gi;
+            let row = w2 + i * h;
+            for j in 0..h {
+                grad[row + j] += gi * self.h1[j];
+                self.g1[j] += gi * p[row + j];
+            }
+        }
+        for j in 0..h {
+            self.g1[j] *= 1.0 - self.h1[j] * self.h1[j];
+        }
+        // First hidden layer.
+        for i in 0..h {
+            let gi = self.g1[i];
+            grad[b1 + i] += gi;
+            let row = w1 + i * d;
+            for (c, x) in obs.iter().enumerate().take(d) {
+                grad[row + c] += gi * x;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paper_mlp_has_4610_parameters() {
+        let m = Mlp::new(4, 64, 2, &mut rng::stream(0, "t"));
+        assert_eq!(m.num_params(), 4610);
+        let total: usize = m.layout().iter().map(|t| t.len()).sum();
+        assert_eq!(total, 4610);
+    }
+
+    #[test]
+    fn init_bounds_follow_pytorch() {
+        let m = Mlp::new(4, 64, 2, &mut rng::stream(1, "t"));
+        let l = m.layout();
+        let w1 = &m.params()[l[0].offset..l[0].offset + l[0].len()];
+        assert!(w1.iter().all(|w| w.abs() <= 0.5));
+        let w3 = &m.params()[l[4].offset..l[4].offset + l[4].len()];
+        assert!(w3.iter().all(|w| w.abs() <= 0.125));
+        assert!(w3.iter().any(|w| w.abs() > 0.1), "uses the full range");
+    }
+
+    #[test]
+    fn backward_matches_finite_differences() {
+        for (d, h, k) in [(4, 8, 2), (6, 5, 3), (2, 3, 1)] {
+            let mut m = Mlp::new(d, h, k, &mut rng::stream(d as u64, "fd"));
+            let mut r = rng::stream(9, "x");
+            let s: Vec<f64> = (0..d).map(|_| rng::uniform(&mut r, -1.0, 1.0)).collect();
+            let dl: Vec<f64> = (0..k).map(|_| rng::uniform(&mut r, -1.0, 1.0)).collect();
+            let mut g = vec![0.0; m.num_params()];
+            m.backward(&s, &dl, &mut g);
+            for i in 0..m.num_params() {
+                let eps = 1e-6;
+                let orig = m.params[i];
+                let f = |m: &mut Mlp| {
+                    let mut o = vec![0.0; k];
+                    m.logits(&s, None, &mut o);
+                    o.iter().zip(&dl).map(|(a, b)| a * b).sum::<f64>()
+                };
+                m.params[i] = orig + eps;
+                let fp = f(&mut m);
+                m.params[i] = orig - eps;
+                let fm = f(&mut m);
+                m.params[i] = orig;
+                let fd = (fp - fm) / (2.0 * eps);
+                assert!((fd - g[i]).abs() < 1e-8, "param {i}: fd {fd} vs {}", g[i]);
+            }
+        }
+    }
+}

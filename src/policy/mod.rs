@@ -1,0 +1,178 @@
+//! Policies: a parameterised map from an observation to action logits.
+//!
+//! Both the classical MLP ([`mlp`]) and the variational quantum circuit
+//! ([`vqc`]) implement one trait, [`Policy`]. A policy only has to give
+//! *logits* for an observation and the vector–Jacobian product of those logits
+//! with respect to its parameters; the categorical distribution
+//! π(a|s) = softmax(logits)ₐ, ∇ log π(a|s), the entropy and its gradient are
+//! derived once here, so every policy gets them identically.
+//!
+//! Parameters live in one flat `Vec<f64>`; [`Policy::layout`] names the
+//! tensors inside it (for `.safetensors` export, L2 and inspection).
+
+pub mod mlp;
+pub mod quantum;
+pub mod store;
+pub mod vqc;
+
+use std::collections::BTreeMap;
+
+use crate::rng::Rng;
+
+/// One named tensor inside a policy's flat parameter vector.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TensorInfo {
+    /// Name in the exported `.safetensors` file (e.g. `0.weight`, `theta`).
+    pub name: String,
+    /// Row-major shape.
+    pub shape: Vec<usize>,
+    /// Offset of the first element in [`Policy::params`].
+    pub offset: usize,
+}
+
+impl TensorInfo {
+    /// Number of elements.
+    pub fn len(&self) -> usize {
+        self.shape.iter().product()
+    }
+    /// True for a zero-sized tensor.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// A differentiable stochastic policy over a discrete action set.
+///
+/// `&mut self` on the evaluation methods lets implementations keep scratch
+/// buffers (activations, statevectors) so the hot loop never allocates.
+pub trait Policy: Send {
+    /// `"classical"` or `"quantum"`; names the exported file `policy_<kind>.safetensors`.
+    fn kind(&self) -> &'static str;
+    /// Observation dimension the policy expects.
+    fn obs_dim(&self) -> usize;
+    /// Number of discrete actions (length of the logits).
+    fn num_actions(&self) -> usize;
+    /// All trainable parameters, flat.
+    fn params(&self) -> &[f64];
+    /// Mutable access for the optimiser.
+    fn params_mut(&mut self) -> &mut [f64];
+    /// Names and shapes of the tensors inside [`Policy::params`], in order, covering it exactly.
+    fn layout(&self) -> Vec<TensorInfo>;
+    /// Free-form configuration stored as `.safetensors` metadata (enough to rebuild the policy).
+    fn metadata(&self) -> BTreeMap<String, String>;
+
+    /// Writes the logits for `obs` into `logits` (length [`Policy::num_actions`]).
+    ///
+    /// `noise` is the stream for stochastic readout (a VQC's shot noise); `None`
+    /// asks for the exact, noiseless value. Deterministic policies ignore it.
+    fn logits(&mut self, obs: &[f64], noise: Option<&mut Rng>, logits: &mut [f64]);
+
+    /// Adds `Σⱼ dlogits[j] · ∂logitsⱼ/∂θ` (evaluated at `obs`, noiselessly) to `grad`.
+    ///
+    /// This is the only derivative a policy provides; it recomputes the forward
+    /// pass itself so callers need not keep activations alive across an episode.
+    fn backward(&mut self, obs: &[f64], dlogits: &[f64], grad: &mut [f64]);
+
+    /// The raw circuit readout ⟨O⟩ of the last [`Policy::logits`] call, for policies that have one.
+    fn last_readout(&self) -> Option<&[f64]> {
+        None
+    }
+
+    /// Number of trainable parameters.
+    fn num_params(&self) -> usize {
+        self.params().len()
+    }
+}
+
+/// In-place numerically stable softmax.
+pub fn softmax(logits: &[f64], probs: &mut [f64]) {
+    let max = logits.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    let mut sum = 0.0;
+    for (p, l) in probs.iter_mut().zip(logits) {
+        *p = (l - max).exp();
+        sum += *p;
+    }
+    for p in probs.iter_mut() {
+        *p /= sum;
+    }
+}
+
+/// Categorical entropy H(π) = −Σ πₐ log πₐ.
+pub fn entropy(probs: &[f64]) -> f64 {
+    -probs
+        .iter()
+        .filter(|p| **p > 0.0)
+        .map(|p| p * p.ln())
+        .sum::<f64>()
+}
+
+/// ∂ log πₐ / ∂logits = onehot(a) − π, written into `out`.
+pub fn dlogprob_dlogits(probs: &[f64], action: usize, out: &mut [f64]) {
+    for (j, (o, p)) in out.iter_mut().zip(probs).enumerate() {
+        *o = if j == action { 1.0 - p } else { -p };
+    }
+}
+
+/// ∂H/∂logitsⱼ = −πⱼ (log πⱼ + H), added to `out` scaled by `scale`.
+pub fn add_dentropy_dlogits(probs: &[f64], scale: f64, out: &mut [f64]) {
+    let h = entropy(probs);
+    for (o, p) in out.iter_mut().zip(probs) {
+        let lp = if *p > 0.0 { p.ln() } else { 0.0 };
+        *o += scale * (-p * (lp + h));
+    }
+}
+
+/// Action probabilities of `policy` at `obs` (convenience for inspection and tests).
+pub fn probabilities(policy: &mut dyn Policy, obs: &[f64], noise: Option<&mut Rng>) -> Vec<f64> {
+    let mut logits = vec![0.0; policy.num_actions()];
+    policy.logits(obs, noise, &mut logits);
+    let mut probs = vec![0.0; logits.len()];
+    softmax(&logits, &mut probs);
+    probs
+}
+
+/// ∇θ log π(a|s): the gradient the REINFORCE estimator is built from.
+pub fn grad_log_prob(policy: &mut dyn Policy, obs: &[f64], action: usize) -> Vec<f64> {
+    let probs = probabilities(policy, obs, None);
+    let mut d = vec![0.0; probs.len()];
+    dlogprob_dlogits(&probs, action, &mut d);
+    let mut grad = vec![0.0; policy.num_params()];
+    policy.backward(obs, &d, &mut grad);
+    grad
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn entropy_gradient_matches_finite_differences() {
+        let logits = [0.3, -1.2, 0.7];
+        let mut g = [0.0; 3];
+        let mut p = [0.0; 3];
+        softmax(&logits, &mut p);
+        add_dentropy_dlogits(&p, 1.0, &mut g);
+        for j in 0..3 {
+            let h = 1e-6;
+            let (mut lp, mut lm) = (logits, logits);
+            lp[j] += h;
+            lm[j] -= h;
+            let (mut pp, mut pm) = ([0.0; 3], [0.0; 3]);
+            softmax(&lp, &mut pp);
+            softmax(&lm, &mut pm);
+            let fd = (entropy(&pp) - entropy(&pm)) / (2.0 * h);
+            assert!((fd - g[j]).abs() < 1e-8, "{j}: {fd} vs {}", g[j]);
+        }
+    }
+}
+
+/// Index of the largest probability (first on ties).
+pub fn argmax(v: &[f64]) -> usize {
+    let mut best = 0;
+    for (i, x) in v.iter().enumerate() {
+        if *x > v[best] {
+            best = i;
+        }
+    }
+    best
+}

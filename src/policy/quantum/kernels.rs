@@ -1,0 +1,100 @@
+//! Statevector kernels: the only code that touches all 2^d amplitudes.
+//!
+//! Bit order: qubit `q` is bit `q` of the amplitude index (qubit 0 is the least
+//! significant bit). Every kernel iterates with `chunks_exact`/`split_at_mut`/`zip`
+//! so the optimiser sees no bounds checks in the inner loop.
+
+use super::complex::{C64, Mat2};
+
+/// Applies the single-qubit gate `u` to qubit `q`, in place, as a 2×2 update of
+/// every amplitude pair `(j, j | 1<<q)` with bit `q` of `j` clear.
+#[inline]
+pub(crate) fn apply_1q(state: &mut [C64], q: usize, u: &Mat2) {
+    let [u00, u01, u10, u11] = u.m;
+    let stride = 1usize << q;
+    if stride == 1 {
+        for pair in state.chunks_exact_mut(2) {
+            let (a, b) = (pair[0], pair[1]);
+            pair[0] = u00 * a + u01 * b;
+            pair[1] = u10 * a + u11 * b;
+        }
+    } else {
+        for block in state.chunks_exact_mut(2 * stride) {
+            let (lo, hi) = block.split_at_mut(stride);
+            for (x, y) in lo.iter_mut().zip(hi.iter_mut()) {
+                let (a, b) = (*x, *y);
+                *x = u00 * a + u01 * b;
+                *y = u10 * a + u11 * b;
+            }
+        }
+    }
+}
+
+/// Writes the product state ⊗_q (c0_q|0⟩ + c1_q|1⟩) into `state` (length 2^d),
+/// where `column(q) = (c0_q, c1_q)`. This replaces d single-qubit gates on
+/// |0…0⟩ by d doubling steps.
+#[inline]
+pub(crate) fn product_state(
+    state: &mut [C64],
+    qubits: usize,
+    column: impl Fn(usize) -> (C64, C64),
+) {
+    state[0] = C64::ONE;
+    for q in 0..qubits {
+        let (c0, c1) = column(q);
+        let half = 1usize << q;
+        let (lo, hi) = state[..2 * half].split_at_mut(half);
+        for (x, y) in lo.iter_mut().zip(hi.iter_mut()) {
+            let a = *x;
+            *x = a * c0;
+            *y = a * c1;
+        }
+    }
+}
+
+/// `dst[k] = src[table[k]]`: applies a basis permutation (the CNOT ladder).
+#[inline]
+pub(crate) fn gather(dst: &mut [C64], src: &[C64], table: &[u32]) {
+    for (d, &i) in dst.iter_mut().zip(table) {
+        *d = src[i as usize];
+    }
+}
+
+/// Σ_j diag_j |state_j|²: the expectation of a diagonal observable.
+#[inline]
+pub(crate) fn diag_expectation(state: &[C64], diag: &[f64]) -> f64 {
+    state.iter().zip(diag).map(|(a, d)| d * a.norm_sqr()).sum()
+}
+
+/// The one-qubit transition matrix `r_ab = Σ_rest conj(λ[rest,a]) · φ[rest,b]`
+/// of qubit `q`, row-major. Any single-qubit operator A on `q` then has
+/// `⟨λ|A|φ⟩ = Σ_ab A_ab r_ab`, so one pass yields the gradients of all three
+/// rotations acting on `q`.
+#[inline]
+pub(crate) fn transition_matrix(phi: &[C64], lambda: &[C64], q: usize) -> [C64; 4] {
+    let stride = 1usize << q;
+    let mut r = [C64::ZERO; 4];
+    let mut acc = |x0: C64, x1: C64, y0: C64, y1: C64| {
+        r[0] += y0.conj_mul(x0);
+        r[1] += y0.conj_mul(x1);
+        r[2] += y1.conj_mul(x0);
+        r[3] += y1.conj_mul(x1);
+    };
+    if stride == 1 {
+        for (p, l) in phi.chunks_exact(2).zip(lambda.chunks_exact(2)) {
+            acc(p[0], p[1], l[0], l[1]);
+        }
+    } else {
+        for (pb, lb) in phi
+            .chunks_exact(2 * stride)
+            .zip(lambda.chunks_exact(2 * stride))
+        {
+            let (p0, p1) = pb.split_at(stride);
+            let (l0, l1) = lb.split_at(stride);
+            for (((x0, x1), y0), y1) in p0.iter().zip(p1).zip(l0).zip(l1) {
+                acc(*x0, *x1, *y0, *y1);
+            }
+        }
+    }
+    r
+}
