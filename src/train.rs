@@ -427,6 +427,10 @@ impl Observer for Quiet {}
 
 struct Trajectory {
     obs: Vec<f64>,
+    /// π(·|sₜ) as sampled from (including any readout noise), flattened.
+    probs: Vec<f64>,
+    /// The policy's per-step activation cache, flattened.
+    cache: Vec<f64>,
     actions: Vec<usize>,
     rewards: Vec<f64>,
 }
@@ -463,6 +467,7 @@ pub fn train(
     let mut probs = vec![0.0; k];
     let mut dl = vec![0.0; k];
     let mut grad = vec![0.0; n_params];
+    let cache_len = policy.cache_len();
     let mut log = Vec::with_capacity(cfg.episodes);
     let start = Instant::now();
     let mut env_steps = 0usize;
@@ -477,6 +482,8 @@ pub fn train(
             let mut o = env.reset(train_episode_seed(cfg.seed, ep));
             let mut tr = Trajectory {
                 obs: Vec::new(),
+                probs: Vec::new(),
+                cache: Vec::new(),
                 actions: Vec::new(),
                 rewards: Vec::new(),
             };
@@ -484,11 +491,14 @@ pub fn train(
                 obs.step(ep, &mut env, None, &[], None, 0.0);
             }
             loop {
-                policy.logits(&o, Some(&mut readout_rng), &mut logits);
+                let c0 = tr.cache.len();
+                tr.cache.resize(c0 + cache_len, 0.0);
+                policy.logits_cached(&o, Some(&mut readout_rng), &mut logits, &mut tr.cache[c0..]);
                 policy::softmax(&logits, &mut probs);
                 let a = rng::categorical(&mut act_rng, &probs);
                 let st = env.step(a)?;
                 tr.obs.extend_from_slice(&o);
+                tr.probs.extend_from_slice(&probs);
                 tr.actions.push(a);
                 tr.rewards.push(st.reward);
                 if record {
@@ -566,8 +576,8 @@ pub fn train(
         for (tr, a_t) in batch.iter().zip(&adv) {
             for t in 0..tr.actions.len() {
                 let s = &tr.obs[t * d..(t + 1) * d];
-                policy.logits(s, None, &mut logits);
-                policy::softmax(&logits, &mut probs);
+                // The parameters have not changed since the rollout: reuse its π(·|sₜ).
+                probs.copy_from_slice(&tr.probs[t * k..(t + 1) * k]);
                 let a = tr.actions[t];
                 loss += inv_n
                     * (-a_t[t] * probs[a].max(1e-300).ln() - cfg.entropy * policy::entropy(&probs));
@@ -577,7 +587,7 @@ pub fn train(
                     *x *= -a_t[t] * inv_n;
                 }
                 policy::add_dentropy_dlogits(&probs, -cfg.entropy * inv_n, &mut dl);
-                policy.backward(s, &dl, &mut grad);
+                policy.backward_cached(s, &tr.cache[t * cache_len..(t + 1) * cache_len], &dl, &mut grad);
             }
         }
         if cfg.l2 > 0.0 {

@@ -5,7 +5,7 @@ use std::sync::Arc;
 
 use clap::Args;
 
-use super::NoiseArgs;
+use super::FaultArgs;
 use crate::eval::{self, EvalSummary};
 use crate::plant::{Backend, PlantSpec, spec};
 use crate::policy::store;
@@ -40,18 +40,7 @@ pub struct EvalArgs {
     pub json: bool,
     /// Other noise and fault settings applied during evaluation.
     #[command(flatten)]
-    pub faults: EvalFaults,
-}
-
-/// The fault flags of [`NoiseArgs`] minus `--noise` (which is a σ list here).
-#[derive(Debug, Args)]
-pub struct EvalFaults {
-    /// Process-noise std per state dimension (comma list or one value).
-    #[arg(long, value_name = "STD[,STD...]")]
-    pub process_noise: Option<String>,
-    /// Measurement-noise std per observation dimension (comma list or one value).
-    #[arg(long, value_name = "STD[,STD...]")]
-    pub obs_noise: Option<String>,
+    pub faults: FaultArgs,
 }
 
 /// Loads a policy file and works out the plant and backend it belongs to.
@@ -111,12 +100,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
     if a.episodes == 0 {
         anyhow::bail!("--episodes must be at least 1");
     }
-    let base = NoiseArgs {
-        process_noise: a.faults.process_noise.clone(),
-        obs_noise: a.faults.obs_noise.clone(),
-        ..Default::default()
-    }
-    .to_config()?;
+    let base = a.faults.to_config()?;
     let mut rows: Vec<(u64, EvalSummary)> = Vec::new();
     for seed in &seeds {
         for (j, s) in sigmas.iter().enumerate() {

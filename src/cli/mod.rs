@@ -43,6 +43,17 @@ pub enum Command {
 /// Noise and fault flags shared by every command that runs a plant.
 #[derive(Debug, Clone, Args, Default)]
 pub struct NoiseArgs {
+    /// The paper's observation noise σ: ε ~ N(0, σ²I) added to every observation dimension.
+    #[arg(long, value_name = "SIGMA", default_value_t = 0.0, allow_negative_numbers = true)]
+    pub noise: f64,
+    /// Process/measurement noise and CPS faults.
+    #[command(flatten)]
+    pub faults: FaultArgs,
+}
+
+/// Process/measurement noise and CPS fault flags (everything but σ).
+#[derive(Debug, Clone, Args, Default)]
+pub struct FaultArgs {
     /// Process-noise std w_t per state dimension (comma list, or one value for all).
     /// Acts on rates (velocities) only; give 0 for position states. Default: the plant file's.
     #[arg(long, value_name = "STD[,STD...]")]
@@ -51,14 +62,6 @@ pub struct NoiseArgs {
     /// Default: the plant file's.
     #[arg(long, value_name = "STD[,STD...]")]
     pub obs_noise: Option<String>,
-    /// The paper's observation noise σ: ε ~ N(0, σ²I) added to every observation dimension.
-    #[arg(
-        long,
-        value_name = "SIGMA",
-        default_value_t = 0.0,
-        allow_negative_numbers = true
-    )]
-    pub noise: f64,
     /// Sensor delay: the observation the agent gets is this many steps old.
     #[arg(long, value_name = "STEPS", default_value_t = 0)]
     pub sensor_delay: usize,
@@ -66,16 +69,16 @@ pub struct NoiseArgs {
     #[arg(long, value_name = "RES[,RES...]")]
     pub quantization: Option<String>,
     /// Probability that the sensor repeats its previous observation.
-    #[arg(long, value_name = "P", default_value_t = 0.0)]
+    #[arg(long, value_name = "P", default_value_t = 0.0, allow_negative_numbers = true)]
     pub sensor_dropout: f64,
     /// Probability that a commanded action is dropped.
-    #[arg(long, value_name = "P", default_value_t = 0.0)]
+    #[arg(long, value_name = "P", default_value_t = 0.0, allow_negative_numbers = true)]
     pub actuator_dropout: f64,
     /// What a dropped action becomes: the no-op action, or the last applied action.
     #[arg(long, value_enum, default_value_t = FallbackArg::Noop)]
     pub dropout_fallback: FallbackArg,
     /// Clamp every actuator level to ±this value (actuator saturation).
-    #[arg(long, value_name = "LEVEL")]
+    #[arg(long, value_name = "LEVEL", allow_negative_numbers = true)]
     pub actuator_saturation: Option<f64>,
 }
 
@@ -92,6 +95,15 @@ pub enum FallbackArg {
 impl NoiseArgs {
     /// Converts the flags into a validated [`NoiseConfig`].
     pub fn to_config(&self) -> anyhow::Result<NoiseConfig> {
+        let cfg = NoiseConfig { sigma: self.noise, ..self.faults.to_config()? };
+        cfg.validate()?;
+        Ok(cfg)
+    }
+}
+
+impl FaultArgs {
+    /// Converts the flags into a validated [`NoiseConfig`] with σ = 0.
+    pub fn to_config(&self) -> anyhow::Result<NoiseConfig> {
         let cfg = NoiseConfig {
             process_noise: self
                 .process_noise
@@ -103,7 +115,7 @@ impl NoiseArgs {
                 .as_deref()
                 .map(|s| parse_list(s, "--obs-noise"))
                 .transpose()?,
-            sigma: self.noise,
+            sigma: 0.0,
             sensor_delay: self.sensor_delay,
             quantization: self
                 .quantization

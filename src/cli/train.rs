@@ -8,7 +8,7 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
 
-use super::NoiseArgs;
+use super::FaultArgs;
 use crate::noise::NoiseConfig;
 use crate::plant::spec;
 use crate::train::{self, EpisodeLog, Observer, TrainConfig};
@@ -34,7 +34,7 @@ pub struct TrainArgs {
     pub quiet: bool,
     /// Noise and fault settings during training (besides --noise).
     #[command(flatten)]
-    pub faults: NoiseArgs,
+    pub faults: FaultArgs,
 }
 
 /// The full resolved configuration of a run, written as `config.json`.

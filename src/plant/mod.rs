@@ -426,8 +426,13 @@ impl Env {
         // Quadratic reward uses (x_t, u_t), the paper's eq. (2) and Gymnasium's Pendulum.
         let reward = match &self.spec.file.reward {
             RewardSpec::Survival => 1.0,
-            RewardSpec::Constant { value } => *value,
-            RewardSpec::Quadratic { q, r, target } => {
+            RewardSpec::Constant { value, .. } => *value,
+            RewardSpec::Quadratic {
+                q,
+                r,
+                target,
+                bonus,
+            } => {
                 let mut c = 0.0;
                 for (i, qi) in q.iter().enumerate() {
                     let e = self.state[i] - target.as_ref().map_or(0.0, |t| t[i]);
@@ -436,7 +441,7 @@ impl Env {
                 for (k, rk) in r.iter().enumerate() {
                     c += rk * self.levels[k] * self.levels[k];
                 }
-                -c
+                bonus - c
             }
         };
         self.dynamics.step(&self.levels);
@@ -465,6 +470,12 @@ impl Env {
         }
         std::mem::swap(&mut self.state, &mut self.scratch);
         let terminated = self.check_termination();
+        let reward = match &self.spec.file.reward {
+            RewardSpec::Constant {
+                terminal: Some(r), ..
+            } if terminated => *r,
+            _ => reward,
+        };
         let fresh = self.measure();
         let delivered = if self.noise.cfg.sensor_delay > 0 {
             self.delayed.push_back(fresh);

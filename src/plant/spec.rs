@@ -412,6 +412,11 @@ pub enum RewardSpec {
     Constant {
         /// Reward per step.
         value: f64,
+        /// Reward on the step that terminates the episode, instead of `value`
+        /// (Gymnasium's Acrobot-v1 gives 0 there). Truncation is not termination:
+        /// the last step of a truncated episode still earns `value`.
+        #[serde(default)]
+        terminal: Option<f64>,
     },
     /// The paper's eq. (2): r = −((x−x*)ᵀQ(x−x*) + uᵀRu) with diagonal Q over
     /// the state vector (wrapped angles) and R over the actuator levels.
@@ -423,6 +428,13 @@ pub enum RewardSpec {
         /// Set point x*, defaults to 0.
         #[serde(default)]
         target: Option<Vec<f64>>,
+        /// Constant added every step (an "alive bonus"), so r = bonus − cost.
+        /// With terminations a purely negative reward pays the agent for ending
+        /// the episode early; a bonus at least the largest cost inside the
+        /// termination bounds makes surviving always worth more. Default 0
+        /// (the paper's eq. 2).
+        #[serde(default)]
+        bonus: f64,
     },
 }
 
@@ -944,7 +956,17 @@ impl PlantSpec {
                 }
             }
         }
-        if let RewardSpec::Quadratic { q, r, target } = &f.reward {
+        if let RewardSpec::Quadratic {
+            q, r, target, bonus, ..
+        } = &f.reward
+        {
+            if !bonus.is_finite() {
+                return Err(SpecError {
+                    file: self.source.clone(),
+                    line: line_of(&self.text, self.text.find("[reward]").unwrap_or(0)),
+                    message: format!("quadratic reward: `bonus` must be finite, got {bonus}"),
+                });
+            }
             let n = state_names.len();
             if q.len() != n
                 || r.len() != act_names.len()

@@ -73,6 +73,25 @@ pub trait Policy: Send {
     /// pass itself so callers need not keep activations alive across an episode.
     fn backward(&mut self, obs: &[f64], dlogits: &[f64], grad: &mut [f64]);
 
+    /// Length of the per-step activation cache of [`Policy::logits_cached`] (0 = no cache).
+    ///
+    /// A trainer calls `logits_cached` while acting and `backward_cached` at
+    /// update time with the same parameters, so a policy whose forward pass is
+    /// the expensive part (the MLP) need not recompute it.
+    fn cache_len(&self) -> usize {
+        0
+    }
+
+    /// [`Policy::logits`] that also stores whatever [`Policy::backward_cached`] needs into `cache`.
+    fn logits_cached(&mut self, obs: &[f64], noise: Option<&mut Rng>, logits: &mut [f64], _cache: &mut [f64]) {
+        self.logits(obs, noise, logits);
+    }
+
+    /// [`Policy::backward`] using a cache filled by [`Policy::logits_cached`] at the same parameters.
+    fn backward_cached(&mut self, obs: &[f64], _cache: &[f64], dlogits: &[f64], grad: &mut [f64]) {
+        self.backward(obs, dlogits, grad);
+    }
+
     /// The raw circuit readout ⟨O⟩ of the last [`Policy::logits`] call, for policies that have one.
     fn last_readout(&self) -> Option<&[f64]> {
         None

@@ -17,14 +17,32 @@
 //! backwards; the derivative of a gate exp(−iθP/2) that sits right before φ_l is
 //! `2 Re⟨λ_l|(−i/2) P̃ |φ_l⟩ = Im⟨λ_l|P̃|φ_l⟩`, where P̃ is P conjugated by the
 //! fused gate's later factors (Z for RZ, RZ·Y·RZ† for RY, W·X·W† with W = RZ·RY
-//! for RX). All three need only the 2×2 transition matrix of that qubit.
+//! for RX). With P̃ = n·σ, that is n · (Im⟨λ|X|φ⟩, Im⟨λ|Y|φ⟩, Im⟨λ|Z|φ⟩), so one
+//! pass over the state per qubit gives all three rotation gradients.
 //! Parameter shift evaluates the ±π/2-shifted circuits exactly, restarting each
 //! from the stored φ_l: a shift of θ by ±π/2 is the extra gate exp(∓iπ/4·P̃)
 //! applied to φ_l.
 
 use super::complex::{C64, Mat2};
-use super::kernels::{apply_1q, diag_expectation, gather, product_state, transition_matrix};
+use super::kernels::{apply_1q, diag_expectation, gather, pauli_overlaps, product_state};
 use super::{CircuitError, GradMethod, MAX_QUBITS, Observable};
+
+/// Calls `$body(d)` with `d` a literal for small registers, so that every loop
+/// over amplitudes gets a compile-time trip count and unrolls; larger
+/// registers take the generic path, where the loops are long anyway.
+macro_rules! specialise {
+    ($d:expr, $body:expr) => {
+        match $d {
+            1 => $body(1),
+            2 => $body(2),
+            3 => $body(3),
+            4 => $body(4),
+            5 => $body(5),
+            6 => $body(6),
+            d => $body(d),
+        }
+    };
+}
 
 /// A fixed-shape ansatz (qubits, layers, re-uploading, observables) with every
 /// buffer it needs, so [`Circuit::expectations`] and [`Circuit::gradient`] never
@@ -49,9 +67,9 @@ pub struct Circuit {
     cache_valid: bool,
     /// `[L][d]`: RZ(c)·RY(b)·RX(a), without the encoding angle.
     base: Vec<Mat2>,
-    /// `[L][d]`: conjugated generators of RX and RY (that of RZ is Z itself).
-    gen_x: Vec<Mat2>,
-    gen_y: Vec<Mat2>,
+    /// `[L][d]`: Bloch vectors of the conjugated generators of RX and RY (that of RZ is Z itself).
+    gen_x: Vec<[f64; 3]>,
+    gen_y: Vec<[f64; 3]>,
     /// `[L][d]`: the fused gates of the current call, encoding included.
     gates: Vec<Mat2>,
     /// `[L][dim]`: φ_l, the state after layer l's rotations (before its ladder).
@@ -60,6 +78,10 @@ pub struct Circuit {
     scratch: Vec<C64>,
     /// Diagonal of the folded weighted observable H = Σ_k w_k O_k.
     hdiag: Vec<f64>,
+    /// Run the kernels compiled for AVX2 (wider registers, three-operand
+    /// instructions). No FMA: the results are bit-identical to the portable
+    /// path, so a seeded run does not depend on the CPU it ran on.
+    avx2: bool,
 }
 
 impl Circuit {
@@ -137,13 +159,14 @@ impl Circuit {
             cached_theta: vec![0.0; gates * 3],
             cache_valid: false,
             base: vec![Mat2::IDENTITY; gates],
-            gen_x: vec![Mat2::IDENTITY; gates],
-            gen_y: vec![Mat2::IDENTITY; gates],
+            gen_x: vec![[0.0; 3]; gates],
+            gen_y: vec![[0.0; 3]; gates],
             gates: vec![Mat2::IDENTITY; gates],
             states: vec![C64::ZERO; layers * dim],
             work: vec![C64::ZERO; dim],
             scratch: vec![C64::ZERO; dim],
             hdiag: vec![0.0; dim],
+            avx2: detect_avx2(),
         })
     }
 
@@ -260,8 +283,8 @@ impl Circuit {
             let rz = Mat2::rz(cc, sc);
             let w = rz.mul(&Mat2::ry(cb, sb));
             self.base[i] = w.mul(&Mat2::rx(ca, sa));
-            self.gen_x[i] = w.mul(&Mat2::PAULI_X).mul(&w.adjoint());
-            self.gen_y[i] = rz.mul(&Mat2::PAULI_Y).mul(&rz.adjoint());
+            self.gen_x[i] = w.mul(&Mat2::PAULI_X).mul(&w.adjoint()).bloch();
+            self.gen_y[i] = rz.mul(&Mat2::PAULI_Y).mul(&rz.adjoint()).bloch();
         }
         // Layers without encoding keep these gates until θ changes.
         self.gates.copy_from_slice(&self.base);
@@ -271,13 +294,29 @@ impl Circuit {
 
     /// Fills `states` with φ_0 … φ_{L−1}.
     fn forward(&mut self) {
-        let (d, n) = (self.qubits, self.dim);
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: `avx2` is only set when the running CPU supports AVX2 (see `new`).
+            return unsafe { self.forward_avx2() };
+        }
+        specialise!(self.qubits, |d| self.forward_impl(d))
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn forward_avx2(&mut self) {
+        specialise!(self.qubits, |d| self.forward_impl(d))
+    }
+
+    #[inline(always)]
+    fn forward_impl(&mut self, d: usize) {
+        let n = 1usize << d;
         let gates = &self.gates;
         product_state(&mut self.states[..n], d, |q| (gates[q].m[0], gates[q].m[2]));
         for l in 1..self.layers {
             let (prev, cur) = self.states.split_at_mut(l * n);
             let cur = &mut cur[..n];
-            gather(cur, &prev[(l - 1) * n..], &self.forward_gather);
+            gather(cur, &prev[(l - 1) * n..l * n], &self.forward_gather[..n]);
             for (q, g) in gates[l * d..(l + 1) * d].iter().enumerate() {
                 apply_1q(cur, q, g);
             }
@@ -311,27 +350,46 @@ impl Circuit {
     }
 
     fn adjoint(&mut self, grad_theta: &mut [f64]) {
-        let (d, n) = (self.qubits, self.dim);
-        let last = &self.states[(self.layers - 1) * n..];
-        for ((lam, phi), h) in self.work.iter_mut().zip(last).zip(&self.hdiag) {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: `avx2` is only set when the running CPU supports AVX2 (see `new`).
+            return unsafe { self.adjoint_avx2(grad_theta) };
+        }
+        specialise!(self.qubits, |d| self.adjoint_impl(d, grad_theta))
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn adjoint_avx2(&mut self, grad_theta: &mut [f64]) {
+        specialise!(self.qubits, |d| self.adjoint_impl(d, grad_theta))
+    }
+
+    #[inline(always)]
+    fn adjoint_impl(&mut self, d: usize, grad_theta: &mut [f64]) {
+        let n = 1usize << d;
+        let work = &mut self.work[..n];
+        let scratch = &mut self.scratch[..n];
+        let last = &self.states[(self.layers - 1) * n..self.layers * n];
+        for ((lam, phi), h) in work.iter_mut().zip(last).zip(&self.hdiag[..n]) {
             *lam = phi.scale(*h);
         }
         for l in (0..self.layers).rev() {
             let phi = &self.states[l * n..(l + 1) * n];
             for q in 0..d {
-                let r = transition_matrix(phi, &self.work, q);
+                let v = pauli_overlaps(phi, work, q);
                 let i = l * d + q;
+                let dot = |n: &[f64; 3]| n[0] * v[0] + n[1] * v[1] + n[2] * v[2];
                 let g = &mut grad_theta[i * 3..i * 3 + 3];
-                g[0] = self.gen_x[i].im_contract(&r);
-                g[1] = self.gen_y[i].im_contract(&r);
-                g[2] = r[0].im - r[3].im;
+                g[0] = dot(&self.gen_x[i]);
+                g[1] = dot(&self.gen_y[i]);
+                g[2] = v[2];
             }
             if l > 0 {
                 for (q, g) in self.gates[l * d..(l + 1) * d].iter().enumerate() {
-                    apply_1q(&mut self.work, q, &g.adjoint());
+                    apply_1q(work, q, &g.adjoint());
                 }
-                gather(&mut self.scratch, &self.work, &self.backward_gather);
-                std::mem::swap(&mut self.work, &mut self.scratch);
+                gather(scratch, work, &self.backward_gather[..n]);
+                work.copy_from_slice(scratch);
             }
         }
     }
@@ -341,7 +399,11 @@ impl Circuit {
         for l in 0..self.layers {
             for q in 0..d {
                 let i = l * d + q;
-                let generators = [self.gen_x[i], self.gen_y[i], Mat2::PAULI_Z];
+                let generators = [
+                    Mat2::from_bloch(self.gen_x[i]),
+                    Mat2::from_bloch(self.gen_y[i]),
+                    Mat2::PAULI_Z,
+                ];
                 for (g, p) in generators.iter().enumerate() {
                     let plus = self.shifted_value(l, q, &Mat2::quarter_turn(p, 1.0));
                     let minus = self.shifted_value(l, q, &Mat2::quarter_turn(p, -1.0));
@@ -354,17 +416,41 @@ impl Circuit {
     /// ⟨H⟩ of the circuit with `extra` inserted on qubit `q` right after layer
     /// `l`'s rotations, resuming from the stored φ_l.
     fn shifted_value(&mut self, l: usize, q: usize, extra: &Mat2) -> f64 {
-        let (d, n) = (self.qubits, self.dim);
-        self.work.copy_from_slice(&self.states[l * n..(l + 1) * n]);
-        apply_1q(&mut self.work, q, extra);
-        for later in l + 1..self.layers {
-            gather(&mut self.scratch, &self.work, &self.forward_gather);
-            std::mem::swap(&mut self.work, &mut self.scratch);
-            for (qq, g) in self.gates[later * d..(later + 1) * d].iter().enumerate() {
-                apply_1q(&mut self.work, qq, g);
-            }
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: `avx2` is only set when the running CPU supports AVX2 (see `new`).
+            return unsafe { self.shifted_value_avx2(l, q, extra) };
         }
-        diag_expectation(&self.work, &self.hdiag)
+        specialise!(self.qubits, |d| self.shifted_value_impl(d, l, q, extra))
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn shifted_value_avx2(&mut self, l: usize, q: usize, extra: &Mat2) -> f64 {
+        specialise!(self.qubits, |d| self.shifted_value_impl(d, l, q, extra))
+    }
+
+    #[inline(always)]
+    fn shifted_value_impl(&mut self, d: usize, l: usize, q: usize, extra: &Mat2) -> f64 {
+        let n = 1usize << d;
+        let work = &mut self.work[..n];
+        let scratch = &mut self.scratch[..n];
+        work.copy_from_slice(&self.states[l * n..(l + 1) * n]);
+        apply_1q(work, q, extra);
+        for later in l + 1..self.layers {
+            gather(scratch, work, &self.forward_gather[..n]);
+            for (qq, g) in self.gates[later * d..(later + 1) * d].iter().enumerate() {
+                apply_1q(scratch, qq, g);
+            }
+            work.copy_from_slice(scratch);
+        }
+        diag_expectation(work, &self.hdiag[..n])
+    }
+
+    /// Use only the portable kernels (to check they agree with the AVX2 ones).
+    #[cfg(test)]
+    pub(crate) fn force_portable(&mut self) {
+        self.avx2 = false;
     }
 
     /// The final statevector (after the last CNOT ladder) in PennyLane's
@@ -379,5 +465,16 @@ impl Circuit {
             out[pl] = (a.re, a.im);
         }
         out
+    }
+}
+
+fn detect_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
     }
 }

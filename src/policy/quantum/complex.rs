@@ -173,15 +173,19 @@ impl Mat2 {
         }
     }
 
-    /// `Im Σ_ab self_ab · r_ab`, i.e. `Im ⟨λ|A|φ⟩` when `r` is the transition
-    /// matrix `r_ab = Σ_rest conj(λ[rest,a]) φ[rest,b]` of one qubit.
+    /// The real Bloch vector n of a traceless Hermitian `self = n·σ`.
     #[inline]
-    pub fn im_contract(&self, r: &[C64; 4]) -> f64 {
-        let mut acc = 0.0;
-        for (a, x) in self.m.iter().zip(r) {
-            acc += a.re * x.im + a.im * x.re;
+    pub fn bloch(&self) -> [f64; 3] {
+        [self.m[2].re, self.m[2].im, self.m[0].re]
+    }
+
+    /// n·σ = n_x X + n_y Y + n_z Z.
+    #[inline]
+    pub fn from_bloch(n: [f64; 3]) -> Mat2 {
+        let [x, y, z] = n;
+        Mat2 {
+            m: [C64::new(z, 0.0), C64::new(x, -y), C64::new(x, y), C64::new(-z, 0.0)],
         }
-        acc
     }
 
     /// exp(−i·sign·(π/4)·A) = (I − i·sign·A)/√2 for a Hermitian involution A

@@ -8,7 +8,7 @@ use super::complex::{C64, Mat2};
 
 /// Applies the single-qubit gate `u` to qubit `q`, in place, as a 2×2 update of
 /// every amplitude pair `(j, j | 1<<q)` with bit `q` of `j` clear.
-#[inline]
+#[inline(always)]
 pub(crate) fn apply_1q(state: &mut [C64], q: usize, u: &Mat2) {
     let [u00, u01, u10, u11] = u.m;
     let stride = 1usize << q;
@@ -33,7 +33,7 @@ pub(crate) fn apply_1q(state: &mut [C64], q: usize, u: &Mat2) {
 /// Writes the product state ⊗_q (c0_q|0⟩ + c1_q|1⟩) into `state` (length 2^d),
 /// where `column(q) = (c0_q, c1_q)`. This replaces d single-qubit gates on
 /// |0…0⟩ by d doubling steps.
-#[inline]
+#[inline(always)]
 pub(crate) fn product_state(
     state: &mut [C64],
     qubits: usize,
@@ -53,7 +53,7 @@ pub(crate) fn product_state(
 }
 
 /// `dst[k] = src[table[k]]`: applies a basis permutation (the CNOT ladder).
-#[inline]
+#[inline(always)]
 pub(crate) fn gather(dst: &mut [C64], src: &[C64], table: &[u32]) {
     for (d, &i) in dst.iter_mut().zip(table) {
         *d = src[i as usize];
@@ -61,24 +61,24 @@ pub(crate) fn gather(dst: &mut [C64], src: &[C64], table: &[u32]) {
 }
 
 /// Σ_j diag_j |state_j|²: the expectation of a diagonal observable.
-#[inline]
+#[inline(always)]
 pub(crate) fn diag_expectation(state: &[C64], diag: &[f64]) -> f64 {
     state.iter().zip(diag).map(|(a, d)| d * a.norm_sqr()).sum()
 }
 
-/// The one-qubit transition matrix `r_ab = Σ_rest conj(λ[rest,a]) · φ[rest,b]`
-/// of qubit `q`, row-major. Any single-qubit operator A on `q` then has
-/// `⟨λ|A|φ⟩ = Σ_ab A_ab r_ab`, so one pass yields the gradients of all three
-/// rotations acting on `q`.
-#[inline]
-pub(crate) fn transition_matrix(phi: &[C64], lambda: &[C64], q: usize) -> [C64; 4] {
+/// `[Im⟨λ|X_q|φ⟩, Im⟨λ|Y_q|φ⟩, Im⟨λ|Z_q|φ⟩]`. A rotation exp(−iθA/2) whose
+/// conjugated generator is A = n·σ (real Bloch vector n) right before φ has
+/// derivative `Im⟨λ|A|φ⟩ = n · v`, so one pass yields the gradients of all three
+/// rotations acting on qubit `q`.
+#[inline(always)]
+pub(crate) fn pauli_overlaps(phi: &[C64], lambda: &[C64], q: usize) -> [f64; 3] {
     let stride = 1usize << q;
-    let mut r = [C64::ZERO; 4];
+    // s = Σ conj(y0)·x1, t = Σ conj(y1)·x0, z = Σ Im(conj(y0)x0) − Im(conj(y1)x1).
+    let (mut s, mut t, mut z) = (C64::ZERO, C64::ZERO, 0.0);
     let mut acc = |x0: C64, x1: C64, y0: C64, y1: C64| {
-        r[0] += y0.conj_mul(x0);
-        r[1] += y0.conj_mul(x1);
-        r[2] += y1.conj_mul(x0);
-        r[3] += y1.conj_mul(x1);
+        s += y0.conj_mul(x1);
+        t += y1.conj_mul(x0);
+        z += (y0.re * x0.im - y0.im * x0.re) - (y1.re * x1.im - y1.im * x1.re);
     };
     if stride == 1 {
         for (p, l) in phi.chunks_exact(2).zip(lambda.chunks_exact(2)) {
@@ -96,5 +96,6 @@ pub(crate) fn transition_matrix(phi: &[C64], lambda: &[C64], q: usize) -> [C64; 
             }
         }
     }
-    r
+    // X = |0⟩⟨1| + |1⟩⟨0|, Y = −i|0⟩⟨1| + i|1⟩⟨0|, Z = |0⟩⟨0| − |1⟩⟨1|.
+    [s.im + t.im, t.re - s.re, z]
 }

@@ -244,3 +244,26 @@ fn grad_method_names() {
     assert_eq!(GradMethod::default(), GradMethod::Adjoint);
     assert!("shift".parse::<GradMethod>().is_err());
 }
+
+#[test]
+fn simd_and_portable_kernels_agree_bit_for_bit() {
+    let mut rng = rng::stream(12, "simd");
+    for d in [1, 3, 4, 7, 9] {
+        let obs = all_observables(d);
+        let mut fast = Circuit::new(d, 3, true, &obs).unwrap();
+        let mut portable = fast.clone();
+        portable.force_portable();
+        let angles = random_vec(&mut rng, fast.num_angles(), -3.0, 3.0);
+        let theta = random_vec(&mut rng, fast.num_theta(), 0.0, 6.3);
+        let w = random_vec(&mut rng, obs.len(), -1.0, 1.0);
+        for method in [GradMethod::Adjoint, GradMethod::ParameterShift] {
+            let mut out = Vec::new();
+            for c in [&mut fast, &mut portable] {
+                let (mut ev, mut gt, mut ga) = (vec![0.0; obs.len()], vec![0.0; theta.len()], vec![0.0; angles.len()]);
+                c.gradient(&angles, &theta, &w, method, &mut ev, &mut gt, &mut ga);
+                out.push((ev, gt, ga));
+            }
+            assert_eq!(out[0], out[1], "d{d} {method}");
+        }
+    }
+}

@@ -1,0 +1,545 @@
+//! The Markdown tables of `summary.md`: the paper's Table I (return at σ = 0),
+//! Table II (return vs σ), the efficiency table, and — with several plants —
+//! an across-plant aggregate.
+//!
+//! Every across-seed number is "mean ± std" (sample std of the per-seed means)
+//! and "IQM [95% CI]" (see [`super::stats`]). Every table states the
+//! evaluation protocol: sampled or greedy actions, and M.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use super::plots::PlotStems;
+use super::stats::{self, Bootstrap, Interval, SeedSummary};
+use super::{PaperReference, PlantResults, Series, Study, fmt_sigma};
+
+/// Bootstrap settings of every table: 2,000 resamples, 95%, the matrix seed.
+fn bootstrap(study: &Study) -> Bootstrap {
+    Bootstrap {
+        resamples: 2000,
+        confidence: 0.95,
+        seed: study.meta.seed,
+    }
+}
+
+/// The per-seed values of `f` over a series' cells that have a row at σ.
+fn per_seed(series: &Series, sigma: f64, f: impl Fn(&super::SummaryRow) -> f64) -> Vec<f64> {
+    series
+        .cells
+        .iter()
+        .filter_map(|c| c.at_sigma(sigma).map(&f))
+        .collect()
+}
+
+fn summarize_one(study: &Study, values: &[f64], stream: &str) -> SeedSummary {
+    stats::summarize(&[values], &bootstrap(study), stream)
+}
+
+/// `498.7 ± 3.2`, or `498.7 ± –` for one seed.
+pub fn fmt_pm(mean: f64, std: Option<f64>, prec: usize) -> String {
+    match std {
+        Some(s) => format!("{mean:.prec$} ± {s:.prec$}"),
+        None => format!("{mean:.prec$} ± –"),
+    }
+}
+
+/// `499.0 [497.2, 499.8]`.
+pub fn fmt_iqm(iqm: f64, ci: Option<Interval>, prec: usize) -> String {
+    match ci {
+        Some(ci) => format!("{iqm:.prec$} [{:.prec$}, {:.prec$}]", ci.lo, ci.hi),
+        None => format!("{iqm:.prec$}"),
+    }
+}
+
+/// `4,610`.
+pub fn fmt_thousands(v: f64) -> String {
+    if !v.is_finite() {
+        return format!("{v}");
+    }
+    let s = format!("{:.0}", v.abs());
+    let mut out = String::new();
+    for (i, ch) in s.chars().enumerate() {
+        if i > 0 && (s.len() - i).is_multiple_of(3) {
+            out.push(',');
+        }
+        out.push(ch);
+    }
+    if v < 0.0 { format!("-{out}") } else { out }
+}
+
+/// The σ Table I uses: 0 if evaluated, else the smallest σ.
+fn table1_sigma(study: &Study) -> f64 {
+    study
+        .sigmas
+        .iter()
+        .copied()
+        .find(|s| s.abs() < 1e-9)
+        .or_else(|| study.sigmas.first().copied())
+        .unwrap_or(0.0)
+}
+
+fn seeds_text(series: &Series) -> String {
+    let seeds: Vec<u64> = series.cells.iter().map(|c| c.seed).collect();
+    let contiguous = seeds.windows(2).all(|w| w[1] == w[0] + 1);
+    if seeds.len() > 2 && contiguous {
+        format!("{} ({}–{})", seeds.len(), seeds[0], seeds[seeds.len() - 1])
+    } else {
+        let list: Vec<String> = seeds.iter().map(|s| s.to_string()).collect();
+        format!("{} ({})", seeds.len(), list.join(", "))
+    }
+}
+
+fn row(cells: &[String]) -> String {
+    format!("| {} |\n", cells.join(" | "))
+}
+
+fn header(cols: &[String]) -> String {
+    let mut s = row(cols);
+    let rule: Vec<String> = cols
+        .iter()
+        .enumerate()
+        .map(|(i, _)| if i == 0 { ":--".into() } else { "--:".into() })
+        .collect();
+    s.push_str(&row(&rule));
+    s
+}
+
+fn protocol_line(study: &Study, plant: &PlantResults) -> String {
+    let n: Vec<usize> = plant.series.iter().map(|s| s.cells.len()).collect();
+    let seeds = if n.iter().all(|&k| k == n[0]) {
+        format!("n = {} training seeds per agent", n[0])
+    } else {
+        "seeds per agent in the Seeds column".into()
+    };
+    format!("*Evaluation: {}; {seeds}.*\n", study.protocol())
+}
+
+/// Table I: evaluation return at σ = 0 per agent.
+fn table1(study: &Study, plant: &PlantResults, paper: Option<&PaperReference>) -> String {
+    let sigma = table1_sigma(study);
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "### Table I — evaluation return at σ = {} (paper Table I)\n",
+        fmt_sigma(sigma)
+    );
+    s.push_str(&protocol_line(study, plant));
+    s.push('\n');
+    let refs: Vec<_> = plant
+        .series
+        .iter()
+        .map(|se| paper.and_then(|p| p.for_series(&plant.name, se)))
+        .collect();
+    let mut cols: Vec<String> = [
+        "Agent",
+        "Architecture",
+        "Seeds",
+        "Return, mean ± std across seeds",
+        "Return, IQM [95% CI]",
+        "Return, all n·M episodes (mean ± std)",
+        "Success rate, %",
+        "Episode length",
+    ]
+    .map(String::from)
+    .to_vec();
+    if let Some(p) = paper.filter(|_| refs.iter().any(|r| r.is_some())) {
+        cols.push(format!("Paper ({} episodes)", p.eval_episodes));
+    }
+    s.push_str(&header(&cols));
+    for (se, pref) in plant.series.iter().zip(&refs) {
+        let key = format!("table1/{}/{}/{}", plant.name, se.label, fmt_sigma(sigma));
+        let ret = summarize_one(study, &per_seed(se, sigma, |r| r.mean_return), &key);
+        let succ = per_seed(se, sigma, |r| 100.0 * r.success_rate);
+        let len = per_seed(se, sigma, |r| r.mean_length);
+        let pooled: Vec<(usize, f64, f64)> = se
+            .cells
+            .iter()
+            .filter_map(|c| c.at_sigma(sigma))
+            .map(|r| (r.episodes, r.mean_return, r.std_return))
+            .collect();
+        let (pm, ps) = stats::pooled_mean_std(&pooled);
+        let mut cells = vec![
+            format!("`{}`", se.label),
+            se.arch.clone(),
+            seeds_text(se),
+            fmt_pm(ret.mean, ret.std, 1),
+            fmt_iqm(ret.iqm, ret.iqm_ci, 1),
+            fmt_pm(pm, Some(ps), 1),
+            fmt_pm(stats::mean(&succ), stats::sample_std(&succ), 1),
+            fmt_pm(stats::mean(&len), stats::sample_std(&len), 1),
+        ];
+        if cols.len() > cells.len() {
+            cells.push(match pref {
+                Some(a) => format!("{}: {}", a.label, fmt_pm(a.table1.mean, Some(a.table1.std), 1)),
+                None => "–".into(),
+            });
+        }
+        s.push_str(&row(&cells));
+    }
+    s
+}
+
+/// Table II: return vs σ, rows σ, columns agents.
+fn table2(study: &Study, plant: &PlantResults, paper: Option<&PaperReference>) -> String {
+    let mut s = String::new();
+    s.push_str("### Table II — evaluation return vs observation noise σ (paper Table II)\n\n");
+    s.push_str(&protocol_line(study, plant));
+    s.push_str(
+        "*Each agent: mean ± std across seeds of the per-seed mean return, then IQM [95% CI].*\n\n",
+    );
+    let refs: Vec<_> = plant
+        .series
+        .iter()
+        .map(|se| paper.and_then(|p| p.for_series(&plant.name, se)))
+        .collect();
+    let mut cols = vec!["σ".to_string()];
+    for (se, r) in plant.series.iter().zip(&refs) {
+        cols.push(format!("`{}` mean ± std", se.label));
+        cols.push(format!("`{}` IQM [95% CI]", se.label));
+        if let Some(a) = r {
+            cols.push(format!("Paper {}", a.label));
+        }
+    }
+    s.push_str(&header(&cols));
+    for &sigma in &study.sigmas {
+        let mut cells = vec![format!("{sigma:.2}")];
+        for (se, r) in plant.series.iter().zip(&refs) {
+            let vals = per_seed(se, sigma, |r| r.mean_return);
+            if vals.is_empty() {
+                cells.push("–".into());
+                cells.push("–".into());
+            } else {
+                let key = format!("table2/{}/{}/{}", plant.name, se.label, fmt_sigma(sigma));
+                let sm = summarize_one(study, &vals, &key);
+                cells.push(fmt_pm(sm.mean, sm.std, 1));
+                cells.push(fmt_iqm(sm.iqm, sm.iqm_ci, 1));
+            }
+            if let Some(a) = r {
+                cells.push(match a.at_sigma(sigma) {
+                    Some(p) => fmt_pm(p.mean, Some(p.std), 1),
+                    None => "–".into(),
+                });
+            }
+        }
+        s.push_str(&row(&cells));
+    }
+    s
+}
+
+fn timing_values(se: &Series, f: impl Fn(&super::Timing) -> f64) -> Vec<f64> {
+    se.cells
+        .iter()
+        .filter_map(|c| c.timing.as_ref().map(&f))
+        .collect()
+}
+
+fn fmt_timing(v: &[f64], prec: usize) -> String {
+    if v.is_empty() {
+        "n/a".into()
+    } else {
+        fmt_pm(stats::mean(v), stats::sample_std(v), prec)
+    }
+}
+
+/// The efficiency table (paper Fig. 5 in numbers).
+fn efficiency(study: &Study, plant: &PlantResults, paper: Option<&PaperReference>) -> String {
+    let mut s = String::new();
+    s.push_str("### Efficiency — parameters, training cost (paper Fig. 5)\n\n");
+    s.push_str(&protocol_line(study, plant));
+    s.push_str(
+        "*Wall-clock times come from each cell's timing.json (this machine; cells may share \
+         cores when the matrix runs with --jobs > 1); training steps vary with episode length, \
+         so an agent that balances longer takes more steps.*\n\n",
+    );
+    let refs: Vec<_> = plant
+        .series
+        .iter()
+        .map(|se| paper.and_then(|p| p.for_series(&plant.name, se)))
+        .collect();
+    let mut cols: Vec<String> = [
+        "Agent",
+        "Architecture",
+        "Trainable parameters",
+        "Training episodes",
+        "Training time, s (mean ± std)",
+        "Training env steps (mean ± std)",
+        "µs per env step (mean ± std)",
+        "Evaluation time, s (mean ± std)",
+    ]
+    .map(String::from)
+    .to_vec();
+    let with_paper = refs.iter().any(|r| r.is_some());
+    if with_paper {
+        cols.push("Paper parameters".into());
+        cols.push("Paper training time, s".into());
+    }
+    s.push_str(&header(&cols));
+    for (se, r) in plant.series.iter().zip(&refs) {
+        let mut params: Vec<usize> = se.cells.iter().map(|c| c.num_params).collect();
+        params.sort_unstable();
+        params.dedup();
+        let params = match params.as_slice() {
+            [p] => fmt_thousands(*p as f64),
+            [lo, .., hi] => format!("{}–{}", fmt_thousands(*lo as f64), fmt_thousands(*hi as f64)),
+            [] => "–".into(),
+        };
+        let mut eps: Vec<usize> = se
+            .cells
+            .iter()
+            .filter_map(|c| c.evals.first().map(|r| r.train_episodes))
+            .collect();
+        eps.sort_unstable();
+        eps.dedup();
+        let eps: Vec<String> = eps.iter().map(|e| e.to_string()).collect();
+        let steps: Vec<f64> = se.cells.iter().map(|c| c.train_env_steps as f64).collect();
+        let mut cells = vec![
+            format!("`{}`", se.label),
+            se.arch.clone(),
+            params,
+            eps.join(", "),
+            fmt_timing(&timing_values(se, |t| t.train_seconds), 2),
+            format!(
+                "{} ± {}",
+                fmt_thousands(stats::mean(&steps)),
+                stats::sample_std(&steps).map_or("–".into(), fmt_thousands)
+            ),
+            fmt_timing(&timing_values(se, |t| t.us_per_step), 2),
+            fmt_timing(&timing_values(se, |t| t.eval_seconds), 2),
+        ];
+        if with_paper {
+            match r {
+                Some(a) => {
+                    let approx = if a.params_approximate { "≈ " } else { "" };
+                    cells.push(format!("{approx}{}", fmt_thousands(a.params)));
+                    cells.push(format!("{:.1}", a.train_seconds));
+                }
+                None => {
+                    cells.push("–".into());
+                    cells.push("–".into());
+                }
+            }
+        }
+        s.push_str(&row(&cells));
+    }
+    s
+}
+
+/// With several plants: success rate at σ = 0 aggregated across plants (a
+/// scale-free score, so plants with different reward scales can be pooled),
+/// IQM with a bootstrap stratified by plant.
+fn aggregate(study: &Study) -> Option<String> {
+    if study.plants.len() < 2 {
+        return None;
+    }
+    let sigma = table1_sigma(study);
+    let mut labels: Vec<&str> = Vec::new();
+    for p in &study.plants {
+        for se in &p.series {
+            if !labels.contains(&se.label.as_str()) {
+                labels.push(&se.label);
+            }
+        }
+    }
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "## Across plants — success rate at σ = {}\n",
+        fmt_sigma(sigma)
+    );
+    let _ = writeln!(
+        s,
+        "*Evaluation: {}. Success rate (%) pools plants with different reward scales; the \
+         bootstrap resamples seeds within each plant (strata = plants).*\n",
+        study.protocol()
+    );
+    s.push_str(&header(
+        &[
+            "Agent",
+            "Plants",
+            "Scores (plants × seeds)",
+            "Success rate, mean ± std",
+            "Success rate, IQM [95% CI]",
+        ]
+        .map(String::from),
+    ));
+    for label in labels {
+        let strata: Vec<Vec<f64>> = study
+            .plants
+            .iter()
+            .filter_map(|p| p.series.iter().find(|se| se.label == label))
+            .map(|se| per_seed(se, sigma, |r| 100.0 * r.success_rate))
+            .filter(|v| !v.is_empty())
+            .collect();
+        let refs: Vec<&[f64]> = strata.iter().map(|v| v.as_slice()).collect();
+        let sm = stats::summarize(&refs, &bootstrap(study), &format!("aggregate/{label}"));
+        s.push_str(&row(&[
+            format!("`{label}`"),
+            strata.len().to_string(),
+            sm.n.to_string(),
+            fmt_pm(sm.mean, sm.std, 1),
+            fmt_iqm(sm.iqm, sm.iqm_ci, 1),
+        ]));
+    }
+    Some(s)
+}
+
+fn list<T: ToString>(v: &[T]) -> String {
+    v.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(", ")
+}
+
+/// The whole `summary.md`.
+pub fn summary_markdown(
+    study: &Study,
+    paper: Option<&PaperReference>,
+    plots: &[PlotStems],
+) -> String {
+    let m = &study.meta;
+    let mut s = String::new();
+    let _ = writeln!(s, "# Benchmark report — `{}`\n", m.name);
+    let agents: Vec<String> = m
+        .agent_order
+        .iter()
+        .map(|a| {
+            let arch = super::describe_agent(m.agents.get(a));
+            if arch.is_empty() {
+                format!("`{a}`")
+            } else {
+                format!("`{a}` ({arch})")
+            }
+        })
+        .collect();
+    let _ = writeln!(s, "- Matrix `{}`, matrix seed {}", m.name, m.seed);
+    let _ = writeln!(s, "- Plants: {}", list(&m.plants));
+    let _ = writeln!(s, "- Agents: {}", agents.join(", "));
+    let _ = writeln!(s, "- Training seeds: {}", list(&m.seeds));
+    let tn: Vec<String> = m.train_noise.iter().map(|&x| fmt_sigma(x)).collect();
+    let _ = writeln!(s, "- Training observation noise σ: {}", tn.join(", "));
+    let en: Vec<String> = study.sigmas.iter().map(|&x| fmt_sigma(x)).collect();
+    let _ = writeln!(s, "- Evaluation observation noise σ: {}", en.join(", "));
+    let _ = writeln!(s, "- Evaluation: {}", study.protocol());
+    if paper.is_some() {
+        let _ = writeln!(
+            s,
+            "- This is the paper's study: the paper's published numbers stand beside ours \
+             (classical agents ↔ the paper's MLP, `vqc-paper` ↔ the paper's VQC)."
+        );
+    }
+    s.push_str(
+        "\n**Statistics.** *mean ± std across seeds* is the mean over training seeds of each \
+         seed's mean evaluation return, ± the sample standard deviation (n − 1) of those per-seed \
+         means. *IQM [95% CI]* is the interquartile mean over seeds (scipy.stats.trim_mean(x, \
+         0.25): with 5 seeds, the mean of the middle 3) and its 95% percentile confidence \
+         interval from 2,000 bootstrap resamples of the seeds, stratified by plant (rliable; \
+         Agarwal et al., NeurIPS 2021), seeded by the matrix seed so the report is reproducible. \
+         *all n·M episodes* pools every evaluation episode of every seed: its ± is the \
+         episode-level std, the quantity the paper's \"mean ± std over 500 episodes\" reports.\n\n",
+    );
+    for (plant, stems) in study.plants.iter().zip(plots) {
+        let _ = writeln!(s, "## Plant `{}`\n", plant.name);
+        s.push_str(&table1(study, plant, paper));
+        s.push('\n');
+        s.push_str(&table2(study, plant, paper));
+        s.push('\n');
+        s.push_str(&efficiency(study, plant, paper));
+        s.push('\n');
+        s.push_str("### Figures\n\n");
+        for (title, stem) in [
+            (
+                "Fig. 2 — learning curves: raw return and MA(10), mean ± 1 std across seeds",
+                &stems.learning_curves,
+            ),
+            (
+                "Fig. 3 — last 100 training episodes, MA(10)",
+                &stems.last100,
+            ),
+            (
+                "Fig. 4 — evaluation return vs observation noise σ",
+                &stems.noise_robustness,
+            ),
+            (
+                "Fig. 5 — trainable parameters and training time",
+                &stems.efficiency,
+            ),
+        ] {
+            let _ = writeln!(s, "![{title}]({stem}.png)\n");
+            let _ = writeln!(s, "*{title}* ([SVG]({stem}.svg))\n");
+        }
+    }
+    if let Some(a) = aggregate(study) {
+        s.push_str(&a);
+    }
+    s
+}
+
+/// A few lines for the terminal: σ = 0 return per agent per plant.
+pub fn terminal_summary(
+    study: &Study,
+    paper: Option<&PaperReference>,
+    out: &Path,
+    files: usize,
+) -> String {
+    let sigma = table1_sigma(study);
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "report: {} ({files} files: summary.md and plots)",
+        out.display()
+    );
+    let width = study
+        .plants
+        .iter()
+        .flat_map(|p| &p.series)
+        .map(|se| se.label.chars().count())
+        .max()
+        .unwrap_or(0);
+    for plant in &study.plants {
+        let _ = writeln!(
+            s,
+            "{}, return at σ = {} ({}):",
+            plant.name,
+            fmt_sigma(sigma),
+            study.protocol().replace("**", "")
+        );
+        for se in &plant.series {
+            let key = format!("table1/{}/{}/{}", plant.name, se.label, fmt_sigma(sigma));
+            let sm = summarize_one(study, &per_seed(se, sigma, |r| r.mean_return), &key);
+            let mut line = format!(
+                "  {:<width$}  {:>16}  IQM {:<26} ({} seeds)",
+                se.label,
+                fmt_pm(sm.mean, sm.std, 1),
+                fmt_iqm(sm.iqm, sm.iqm_ci, 1),
+                sm.n
+            );
+            if let Some(a) = paper.and_then(|p| p.for_series(&plant.name, se)) {
+                let _ = write!(
+                    line,
+                    "  paper {}: {}",
+                    a.label,
+                    fmt_pm(a.table1.mean, Some(a.table1.std), 1)
+                );
+            }
+            s.push_str(line.trim_end());
+            s.push('\n');
+        }
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn number_formats() {
+        assert_eq!(fmt_pm(498.66, Some(3.21), 1), "498.7 ± 3.2");
+        assert_eq!(fmt_pm(14.6, None, 1), "14.6 ± –");
+        assert_eq!(
+            fmt_iqm(499.0, Some(Interval { lo: 497.25, hi: 499.8 }), 1),
+            "499.0 [497.2, 499.8]"
+        );
+        assert_eq!(fmt_thousands(4610.0), "4,610");
+        assert_eq!(fmt_thousands(36.0), "36");
+        assert_eq!(fmt_thousands(1234567.0), "1,234,567");
+        assert_eq!(fmt_thousands(-1000.0), "-1,000");
+    }
+}
