@@ -9,15 +9,21 @@
 use std::sync::Arc;
 use std::time::Duration;
 
-use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use cpsbench::plant::{Backend, Env, PlantSpec, spec};
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 
 fn env_with_substeps(n: usize) -> Env {
     let base = spec::resolve("cartpole").unwrap();
     let text = base
         .text
         .lines()
-        .map(|l| if l.starts_with("substeps =") { format!("substeps = {n}") } else { l.to_string() })
+        .map(|l| {
+            if l.starts_with("substeps =") {
+                format!("substeps = {n}")
+            } else {
+                l.to_string()
+            }
+        })
         .collect::<Vec<_>>()
         .join("\n");
     let s = PlantSpec::parse(&text, "bench").unwrap();
@@ -27,14 +33,27 @@ fn env_with_substeps(n: usize) -> Env {
 fn bench_steps(c: &mut Criterion) {
     let mut g = c.benchmark_group("cartpole_step");
     g.throughput(Throughput::Elements(1));
-    g.measurement_time(Duration::from_secs(2)).warm_up_time(Duration::from_millis(300));
-    let default_substeps = *spec::resolve("cartpole").unwrap().file.plant.substeps.get_ref();
+    g.measurement_time(Duration::from_secs(2))
+        .warm_up_time(Duration::from_millis(300));
+    let default_substeps = *spec::resolve("cartpole")
+        .unwrap()
+        .file
+        .plant
+        .substeps
+        .get_ref();
     let mut variants: Vec<(String, Env)> = vec![];
     for n in [1usize, 2, 4] {
-        let tag = if n == default_substeps { " (default)" } else { "" };
+        let tag = if n == default_substeps {
+            " (default)"
+        } else {
+            ""
+        };
         variants.push((format!("rapier/substeps={n}{tag}"), env_with_substeps(n)));
     }
-    variants.push(("reference".into(), Env::open("cartpole", Backend::Reference).unwrap()));
+    variants.push((
+        "reference".into(),
+        Env::open("cartpole", Backend::Reference).unwrap(),
+    ));
     for (name, mut env) in variants {
         let mut seed = 0u64;
         let mut t = 0usize;

@@ -54,6 +54,71 @@ pub fn eval_episode_seed(seed: u64, sigma_index: usize, e: usize) -> u64 {
 pub type StepHook<'a> =
     &'a mut dyn FnMut(usize, &mut Env, Option<usize>, &[f64], Option<&[f64]>, f64);
 
+/// Outcome of one evaluation episode.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EvalEpisode {
+    /// Undiscounted return.
+    pub ret: f64,
+    /// Steps taken.
+    pub length: usize,
+    /// Ended by a termination condition (a failure, for the success rate).
+    pub terminated: bool,
+    /// Ended by the horizon.
+    pub truncated: bool,
+}
+
+/// Runs evaluation episode `e` of (`seed`, `sigma_index`) on `env`.
+///
+/// Every random draw comes from streams derived from the episode's seed, so
+/// running one episode alone reproduces exactly the episode [`evaluate`] ran
+/// at that index: recordings re-run the best, worst and median episode this way.
+#[allow(clippy::too_many_arguments)]
+pub fn evaluate_episode(
+    policy: &mut dyn Policy,
+    env: &mut Env,
+    seed: u64,
+    sigma_index: usize,
+    e: usize,
+    greedy: bool,
+    mut hook: Option<StepHook>,
+) -> anyhow::Result<EvalEpisode> {
+    let k = env.num_actions();
+    let mut logits = vec![0.0; k];
+    let mut probs = vec![0.0; k];
+    let s = eval_episode_seed(seed, sigma_index, e);
+    let mut act_rng = rng::stream(s, "eval-actions");
+    let mut readout_rng = rng::stream(s, "eval-readout");
+    let mut o = env.reset(s);
+    if let Some(h) = hook.as_mut() {
+        h(e, env, None, &[], None, 0.0);
+    }
+    let (mut ret, mut length) = (0.0, 0usize);
+    loop {
+        policy.logits(&o, Some(&mut readout_rng), &mut logits);
+        policy::softmax(&logits, &mut probs);
+        let a = if greedy {
+            policy::argmax(&probs)
+        } else {
+            rng::categorical(&mut act_rng, &probs)
+        };
+        let st = env.step(a)?;
+        ret += st.reward;
+        length += 1;
+        if let Some(h) = hook.as_mut() {
+            h(e, env, Some(a), &probs, policy.last_readout(), st.reward);
+        }
+        o = st.obs;
+        if st.terminated || st.truncated {
+            return Ok(EvalEpisode {
+                ret,
+                length,
+                terminated: st.terminated,
+                truncated: st.truncated,
+            });
+        }
+    }
+}
+
 /// Runs M rollouts of `policy` at one σ.
 #[allow(clippy::too_many_arguments)]
 pub fn evaluate(
@@ -76,52 +141,20 @@ pub fn evaluate(
         ..base_noise.clone()
     };
     let mut env = Env::new(spec.clone(), backend, &noise)?;
-    let k = env.num_actions();
-    let mut logits = vec![0.0; k];
-    let mut probs = vec![0.0; k];
     let mut returns = Vec::with_capacity(episodes);
     let mut lengths = Vec::with_capacity(episodes);
     let mut successes = 0usize;
     for e in 0..episodes {
-        let s = eval_episode_seed(seed, sigma_index, e);
-        let mut act_rng = rng::stream(s, "eval-actions");
-        let mut readout_rng = rng::stream(s, "eval-readout");
-        let mut o = env.reset(s);
-        if let Some(h) = hook.as_mut() {
-            h(e, &mut env, None, &[], None, 0.0);
+        let h: Option<StepHook> = match hook.as_mut() {
+            Some(h) => Some(&mut **h),
+            None => None,
+        };
+        let r = evaluate_episode(policy, &mut env, seed, sigma_index, e, greedy, h)?;
+        if !r.terminated {
+            successes += 1;
         }
-        let (mut ret, mut len) = (0.0, 0usize);
-        loop {
-            policy.logits(&o, Some(&mut readout_rng), &mut logits);
-            policy::softmax(&logits, &mut probs);
-            let a = if greedy {
-                policy::argmax(&probs)
-            } else {
-                rng::categorical(&mut act_rng, &probs)
-            };
-            let st = env.step(a)?;
-            ret += st.reward;
-            len += 1;
-            if let Some(h) = hook.as_mut() {
-                h(
-                    e,
-                    &mut env,
-                    Some(a),
-                    &probs,
-                    policy.last_readout(),
-                    st.reward,
-                );
-            }
-            o = st.obs;
-            if st.terminated || st.truncated {
-                if !st.terminated {
-                    successes += 1;
-                }
-                break;
-            }
-        }
-        returns.push(ret);
-        lengths.push(len);
+        returns.push(r.ret);
+        lengths.push(r.length);
     }
     let (mean_return, std_return) = crate::rollout::mean_std(&returns);
     let mean_length = lengths.iter().sum::<usize>() as f64 / episodes as f64;

@@ -22,9 +22,12 @@
 pub mod cli;
 pub mod eval;
 pub mod io;
+pub mod matrix;
 pub mod noise;
 pub mod plant;
 pub mod policy;
+pub mod record;
+pub mod report;
 pub mod rng;
 pub mod rollout;
 pub mod train;

@@ -14,7 +14,8 @@
 //! Everything is a pure function of the [`TrainConfig`] and its seed: every
 //! random draw comes from a named stream derived from the seed.
 
-use std::path::PathBuf;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -587,7 +588,12 @@ pub fn train(
                     *x *= -a_t[t] * inv_n;
                 }
                 policy::add_dentropy_dlogits(&probs, -cfg.entropy * inv_n, &mut dl);
-                policy.backward_cached(s, &tr.cache[t * cache_len..(t + 1) * cache_len], &dl, &mut grad);
+                policy.backward_cached(
+                    s,
+                    &tr.cache[t * cache_len..(t + 1) * cache_len],
+                    &dl,
+                    &mut grad,
+                );
             }
         }
         if cfg.l2 > 0.0 {
@@ -669,4 +675,42 @@ pub fn reward_log_csv(log: &[EpisodeLog]) -> String {
 /// Where `cpsbench train` writes: `<out>/<exp>/`.
 pub fn run_dir(out: &std::path::Path, exp: &str) -> PathBuf {
     out.join(exp)
+}
+
+/// The full resolved configuration of a run, written as `config.json`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct RunConfig {
+    /// Version of cpsbench that wrote it.
+    pub cpsbench_version: String,
+    /// Experiment name.
+    pub exp: String,
+    /// Training options.
+    pub train: TrainConfig,
+    /// Noise and faults (σ is `train.noise`).
+    pub noise: NoiseConfig,
+    /// Where the plant came from.
+    pub plant_source: String,
+    /// Trainable parameter count.
+    pub num_params: usize,
+}
+
+/// Writes config.json, reward_log.csv, timing.json and the policy into `dir`.
+pub fn save_run(dir: &Path, rc: &RunConfig, outcome: &TrainOutcome) -> anyhow::Result<()> {
+    crate::io::write_json(&dir.join("config.json"), rc)?;
+    crate::io::write_text(&dir.join("reward_log.csv"), &reward_log_csv(&outcome.log))?;
+    let mut meta = BTreeMap::new();
+    meta.insert("plant".into(), rc.train.plant.clone());
+    meta.insert("train_config".into(), serde_json::to_string(&rc.train)?);
+    let name = format!("policy_{}.safetensors", outcome.policy.kind());
+    crate::policy::store::save(outcome.policy.as_ref(), &dir.join(name), &meta)?;
+    crate::io::write_json(
+        &dir.join("timing.json"),
+        &serde_json::json!({
+            "train_seconds": outcome.seconds,
+            "env_steps": outcome.env_steps,
+            "us_per_step": outcome.seconds * 1e6 / outcome.env_steps.max(1) as f64,
+        }),
+    )?;
+    Ok(())
 }

@@ -63,7 +63,10 @@ fn reference_backend_reproduces_gymnasium_trajectories() {
             {
                 let e = (got - exp).abs();
                 worst = worst.max(e);
-                assert!(e < 1e-6, "{name} step {t} state {i}: {got} vs gymnasium {exp}");
+                assert!(
+                    e < 1e-6,
+                    "{name} step {t} state {i}: {got} vs gymnasium {exp}"
+                );
             }
             for (i, (got, exp)) in st.obs.iter().zip(floats(&want["obs"])).enumerate() {
                 // Gymnasium returns float32 observations.

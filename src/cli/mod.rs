@@ -5,6 +5,7 @@
 //! tools can call them without the binary.
 
 mod eval;
+mod matrix;
 mod plants;
 mod rollout;
 mod train;
@@ -38,13 +39,26 @@ pub enum Command {
     Eval(eval::EvalArgs),
     /// Print a saved policy's action probabilities for one observation, as JSON.
     Act(eval::ActArgs),
+    /// Run a benchmark matrix (plants × agents × seeds × noise) in parallel, resumable and shardable.
+    Matrix(matrix::MatrixArgs),
+    /// Combine the output directories of matrix shards into one result.
+    Merge(matrix::MergeArgs),
+    /// Write the tables and plots of a matrix result into DIR/report/.
+    Report(matrix::ReportArgs),
+    /// Regenerate the paper's whole study (assets/matrices/paper.toml) into results/paper/.
+    Reproduce(matrix::ReproduceArgs),
 }
 
 /// Noise and fault flags shared by every command that runs a plant.
 #[derive(Debug, Clone, Args, Default)]
 pub struct NoiseArgs {
     /// The paper's observation noise σ: ε ~ N(0, σ²I) added to every observation dimension.
-    #[arg(long, value_name = "SIGMA", default_value_t = 0.0, allow_negative_numbers = true)]
+    #[arg(
+        long,
+        value_name = "SIGMA",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
     pub noise: f64,
     /// Process/measurement noise and CPS faults.
     #[command(flatten)]
@@ -69,10 +83,20 @@ pub struct FaultArgs {
     #[arg(long, value_name = "RES[,RES...]")]
     pub quantization: Option<String>,
     /// Probability that the sensor repeats its previous observation.
-    #[arg(long, value_name = "P", default_value_t = 0.0, allow_negative_numbers = true)]
+    #[arg(
+        long,
+        value_name = "P",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
     pub sensor_dropout: f64,
     /// Probability that a commanded action is dropped.
-    #[arg(long, value_name = "P", default_value_t = 0.0, allow_negative_numbers = true)]
+    #[arg(
+        long,
+        value_name = "P",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
     pub actuator_dropout: f64,
     /// What a dropped action becomes: the no-op action, or the last applied action.
     #[arg(long, value_enum, default_value_t = FallbackArg::Noop)]
@@ -95,7 +119,10 @@ pub enum FallbackArg {
 impl NoiseArgs {
     /// Converts the flags into a validated [`NoiseConfig`].
     pub fn to_config(&self) -> anyhow::Result<NoiseConfig> {
-        let cfg = NoiseConfig { sigma: self.noise, ..self.faults.to_config()? };
+        let cfg = NoiseConfig {
+            sigma: self.noise,
+            ..self.faults.to_config()?
+        };
         cfg.validate()?;
         Ok(cfg)
     }
@@ -166,6 +193,10 @@ pub fn run(cli: Cli, given: &[String]) -> i32 {
         Command::Train(a) => train::run(*a, given),
         Command::Eval(a) => eval::run(a),
         Command::Act(a) => eval::run_act(a),
+        Command::Matrix(a) => matrix::run(a),
+        Command::Merge(a) => matrix::run_merge(a),
+        Command::Report(a) => matrix::run_report(a),
+        Command::Reproduce(a) => matrix::run_reproduce(a),
     };
     match result {
         Ok(()) => 0,

@@ -1,17 +1,14 @@
 //! `cpsbench train`: one training run into `<out>/<exp>/`.
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use serde::{Deserialize, Serialize};
 
 use super::FaultArgs;
-use crate::noise::NoiseConfig;
 use crate::plant::spec;
-use crate::train::{self, EpisodeLog, Observer, TrainConfig};
+use crate::train::{self, EpisodeLog, Observer, RunConfig, TrainConfig, save_run};
 
 /// Flags of `cpsbench train`.
 #[derive(Debug, Args)]
@@ -35,24 +32,6 @@ pub struct TrainArgs {
     /// Noise and fault settings during training (besides --noise).
     #[command(flatten)]
     pub faults: FaultArgs,
-}
-
-/// The full resolved configuration of a run, written as `config.json`.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct RunConfig {
-    /// Version of cpsbench that wrote it.
-    pub cpsbench_version: String,
-    /// Experiment name.
-    pub exp: String,
-    /// Training options.
-    pub train: TrainConfig,
-    /// Noise and faults (σ is `train.noise`).
-    pub noise: NoiseConfig,
-    /// Where the plant came from.
-    pub plant_source: String,
-    /// Trainable parameter count.
-    pub num_params: usize,
 }
 
 /// Runs `cpsbench train`.
@@ -107,29 +86,6 @@ pub fn run(a: TrainArgs, given: &[String]) -> anyhow::Result<()> {
     };
     save_run(&dir, &rc, &outcome)?;
     print_summary(&dir, &rc, &outcome.log, outcome.seconds, outcome.env_steps);
-    Ok(())
-}
-
-/// Writes config.json, reward_log.csv, timing.json and the policy into `dir`.
-pub fn save_run(dir: &Path, rc: &RunConfig, outcome: &train::TrainOutcome) -> anyhow::Result<()> {
-    crate::io::write_json(&dir.join("config.json"), rc)?;
-    crate::io::write_text(
-        &dir.join("reward_log.csv"),
-        &train::reward_log_csv(&outcome.log),
-    )?;
-    let mut meta = BTreeMap::new();
-    meta.insert("plant".into(), rc.train.plant.clone());
-    meta.insert("train_config".into(), serde_json::to_string(&rc.train)?);
-    let name = format!("policy_{}.safetensors", outcome.policy.kind());
-    crate::policy::store::save(outcome.policy.as_ref(), &dir.join(name), &meta)?;
-    crate::io::write_json(
-        &dir.join("timing.json"),
-        &serde_json::json!({
-            "train_seconds": outcome.seconds,
-            "env_steps": outcome.env_steps,
-            "us_per_step": outcome.seconds * 1e6 / outcome.env_steps.max(1) as f64,
-        }),
-    )?;
     Ok(())
 }
 

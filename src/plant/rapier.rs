@@ -35,10 +35,13 @@ enum Slot {
         velocity: bool,
     },
     /// A body quantity; `free` bodies (not in a multibody) can be written.
+    /// `link` is the body's multibody link when it is moved by joints: its
+    /// velocities are then computed from the generalised velocities (see `state`).
     Body {
         handle: RigidBodyHandle,
         q: Quantity,
         free: bool,
+        link: Option<(MultibodyIndex, usize)>,
     },
 }
 
@@ -80,7 +83,10 @@ pub struct RapierPlant {
     slots: Vec<Slot>,
     gains: Vec<(f64, f64, bool)>,
     drives: Vec<Drive>,
-    /// (multibody, velocity index, max speed) clamps applied after each step.
+    /// (multibody, link, max speed) clamps applied after each step. The link's
+    /// velocity index is looked up at clamp time: rapier renumbers the DOFs
+    /// when it first sees that a multibody's root is fixed (its 3 free-root
+    /// DOFs are dropped), so an index taken at build time is stale.
     speed_limits: Vec<(MultibodyIndex, usize, f64)>,
     multibodies: Vec<MultibodyIndex>,
 }
@@ -229,9 +235,12 @@ impl RapierPlant {
             let (mb, link, _) = joint_link(j.name.get_ref(), &multibody_joints);
             let m = multibody_joints.get_multibody_mut(mb).expect("multibody");
             let dof = m.link(link).expect("link").assembly_id();
+            // `dof` counts the 3 free-root DOFs rapier assumes until the first
+            // step; when it drops them it keeps the tail of the damping vector,
+            // so the value lands on the right DOF.
             m.damping_mut()[dof] = j.damping as f32;
             if let Some(s) = j.max_speed {
-                speed_limits.push((mb, dof, s));
+                speed_limits.push((mb, link, s));
             }
             if !multibodies.contains(&mb) {
                 multibodies.push(mb);
@@ -251,7 +260,10 @@ impl RapierPlant {
                 }
             } else {
                 let h = body(s.body.as_ref().expect("validated").get_ref());
-                let free = multibody_joints.rigid_body_link(h).is_none();
+                let link = multibody_joints
+                    .rigid_body_link(h)
+                    .map(|id| (id.multibody, id.id));
+                let free = link.is_none();
                 if !free && (s.init != [0.0, 0.0] || s.process_noise > 0.0) {
                     anyhow::bail!(
                         "{}: state `{}` reads a body that is moved by joints; set its joint's state instead (init must be [0, 0])",
@@ -259,7 +271,12 @@ impl RapierPlant {
                         s.name.get_ref()
                     );
                 }
-                Slot::Body { handle: h, q, free }
+                Slot::Body {
+                    handle: h,
+                    q,
+                    free,
+                    link,
+                }
             };
             slots.push(slot);
             gains.push((s.gain, s.offset, s.wrap));
@@ -362,6 +379,7 @@ impl RapierPlant {
                     handle,
                     q,
                     free: true,
+                    ..
                 } => {
                     let rb = &mut self.bodies[handle];
                     let mut pos = *rb.position();
@@ -402,6 +420,23 @@ impl RapierPlant {
                         l.joint().coords()[coord]
                     }
                 }
+                Slot::Body {
+                    link: Some((mb, link)),
+                    q,
+                    ..
+                } if q.is_rate() => {
+                    // A jointed body's rigid-body velocity is only written by
+                    // the solver during a step, so it is stale right after
+                    // `set_state` and misses the `max_speed` clamp; the link's
+                    // Jacobian times the generalised velocities is always current.
+                    let m = self.multibody_joints.get_multibody(mb).expect("mb");
+                    let v = m.body_jacobian(link) * m.generalized_velocity();
+                    match q {
+                        Quantity::Vx => v[0],
+                        Quantity::Vy => v[1],
+                        _ => v[2],
+                    }
+                }
                 Slot::Body { handle, q, .. } => {
                     let rb = &self.bodies[handle];
                     match q {
@@ -424,7 +459,13 @@ impl RapierPlant {
     /// Applies actuator `levels` (already biased and saturated) and advances one control step.
     pub fn step(&mut self, levels: &[f64]) {
         for h in &self.body_handles {
-            self.bodies[*h].reset_forces(false);
+            // rapier keeps user forces *and torques* until cleared, and
+            // `reset_forces` clears only the forces: without `reset_torques`
+            // every joint torque, body torque and off-centre thrust would
+            // accumulate from step to step.
+            let rb = &mut self.bodies[*h];
+            rb.reset_forces(false);
+            rb.reset_torques(false);
         }
         for (d, level) in self.drives.iter().zip(levels) {
             let u = *level as f32;
@@ -475,9 +516,10 @@ impl RapierPlant {
             &(),
             &(),
         );
-        for (mb, dof, max) in &self.speed_limits {
+        for (mb, link, max) in &self.speed_limits {
             let m = self.multibody_joints.get_multibody_mut(*mb).expect("mb");
-            let v = &mut m.generalized_velocity_mut()[*dof];
+            let dof = m.link(*link).expect("link").assembly_id();
+            let v = &mut m.generalized_velocity_mut()[dof];
             *v = v.clamp(-*max as f32, *max as f32);
         }
     }

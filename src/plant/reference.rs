@@ -182,9 +182,9 @@ impl<'a> Chain<'a> {
             .iter()
             .find(|j| {
                 j.kind == JointKind::Revolute
-                    && f.bodies
-                        .iter()
-                        .any(|b| b.name.get_ref() == j.parent.get_ref() && b.kind == BodyKind::Fixed)
+                    && f.bodies.iter().any(|b| {
+                        b.name.get_ref() == j.parent.get_ref() && b.kind == BodyKind::Fixed
+                    })
             })
             .ok_or_else(|| self.bad("needs a revolute joint from a fixed body"))
     }
@@ -221,7 +221,9 @@ impl<'a> Chain<'a> {
         self.spec
             .actuators
             .iter()
-            .position(|a| matches!(a, ActuatorKind::JointForce { joint: j } if j == joint.name.get_ref()))
+            .position(
+                |a| matches!(a, ActuatorKind::JointForce { joint: j } if j == joint.name.get_ref()),
+            )
             .ok_or_else(|| {
                 self.bad(&format!(
                     "needs a joint-force actuator on joint `{}`",
@@ -318,19 +320,17 @@ impl Acrobot {
             self.m1, self.m2, self.l1, self.lc1, self.lc2, self.i1, self.i2, self.g,
         );
         let [theta1, theta2, dtheta1, dtheta2] = s;
-        let d1 = m1 * lc1 * lc1
-            + m2 * (l1 * l1 + lc2 * lc2 + 2.0 * l1 * lc2 * theta2.cos())
-            + i1
-            + i2;
+        let d1 =
+            m1 * lc1 * lc1 + m2 * (l1 * l1 + lc2 * lc2 + 2.0 * l1 * lc2 * theta2.cos()) + i1 + i2;
         let d2 = m2 * (lc2 * lc2 + l1 * lc2 * theta2.cos()) + i2;
         let phi2 = m2 * lc2 * g * (theta1 + theta2 - PI / 2.0).cos();
         let phi1 = -m2 * l1 * lc2 * (dtheta2 * dtheta2) * theta2.sin()
             - 2.0 * m2 * l1 * lc2 * dtheta2 * dtheta1 * theta2.sin()
             + (m1 * lc1 + m2 * l1) * g * (theta1 - PI / 2.0).cos()
             + phi2;
-        let ddtheta2 = (a + d2 / d1 * phi1 - m2 * l1 * lc2 * (dtheta1 * dtheta1) * theta2.sin()
-            - phi2)
-            / (m2 * lc2 * lc2 + i2 - d2 * d2 / d1);
+        let ddtheta2 =
+            (a + d2 / d1 * phi1 - m2 * l1 * lc2 * (dtheta1 * dtheta1) * theta2.sin() - phi2)
+                / (m2 * lc2 * lc2 + i2 - d2 * d2 / d1);
         let ddtheta1 = -(d2 * ddtheta2 + phi1) / d1;
         [dtheta1, dtheta2, ddtheta1, ddtheta2]
     }
@@ -429,8 +429,7 @@ impl Dynamics for Pendulum {
     fn step(&mut self, levels: &[f64]) {
         let u = levels[self.torque_actuator];
         let [th, thdot] = self.state;
-        let newthdot = (thdot
-            + (self.gravity_coeff * th.sin() + self.torque_coeff * u) * self.dt)
+        let newthdot = (thdot + (self.gravity_coeff * th.sin() + self.torque_coeff * u) * self.dt)
             .clamp(-self.max_speed, self.max_speed);
         self.state = [th + newthdot * self.dt, newthdot];
     }

@@ -957,7 +957,11 @@ impl PlantSpec {
             }
         }
         if let RewardSpec::Quadratic {
-            q, r, target, bonus, ..
+            q,
+            r,
+            target,
+            bonus,
+            ..
         } = &f.reward
         {
             if !bonus.is_finite() {

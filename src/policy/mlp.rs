@@ -199,7 +199,13 @@ impl Policy for Mlp {
     fn cache_len(&self) -> usize {
         2 * self.h
     }
-    fn logits_cached(&mut self, obs: &[f64], _noise: Option<&mut Rng>, logits: &mut [f64], cache: &mut [f64]) {
+    fn logits_cached(
+        &mut self,
+        obs: &[f64],
+        _noise: Option<&mut Rng>,
+        logits: &mut [f64],
+        cache: &mut [f64],
+    ) {
         self.forward(obs, logits);
         cache[..self.h].copy_from_slice(&self.h1);
         cache[self.h..2 * self.h].copy_from_slice(&self.h2);

@@ -83,7 +83,13 @@ pub trait Policy: Send {
     }
 
     /// [`Policy::logits`] that also stores whatever [`Policy::backward_cached`] needs into `cache`.
-    fn logits_cached(&mut self, obs: &[f64], noise: Option<&mut Rng>, logits: &mut [f64], _cache: &mut [f64]) {
+    fn logits_cached(
+        &mut self,
+        obs: &[f64],
+        noise: Option<&mut Rng>,
+        logits: &mut [f64],
+        _cache: &mut [f64],
+    ) {
         self.logits(obs, noise, logits);
     }
 

@@ -55,7 +55,10 @@ pub fn write_report(dir: &Path) -> anyhow::Result<ReportSummary> {
     let mut files = Vec::new();
     let md_path = out.join("summary.md");
     let plot_names = plots::plot_file_stems(&study);
-    crate::io::write_text(&md_path, &tables::summary_markdown(&study, paper, &plot_names))?;
+    crate::io::write_text(
+        &md_path,
+        &tables::summary_markdown(&study, paper, &plot_names),
+    )?;
     files.push(md_path);
     for (plant, stems) in study.plants.iter().zip(&plot_names) {
         files.extend(plots::write_plots(&study, plant, paper, &out, stems)?);
@@ -274,7 +277,10 @@ impl Study {
             if !agent_order.contains(&r.agent) {
                 agent_order.push(r.agent.clone());
             }
-            if !noise_order.iter().any(|n| (n - r.train_noise).abs() < 1e-12) {
+            if !noise_order
+                .iter()
+                .any(|n| (n - r.train_noise).abs() < 1e-12)
+            {
                 noise_order.push(r.train_noise);
             }
         }

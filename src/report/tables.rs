@@ -170,7 +170,11 @@ fn table1(study: &Study, plant: &PlantResults, paper: Option<&PaperReference>) -
         ];
         if cols.len() > cells.len() {
             cells.push(match pref {
-                Some(a) => format!("{}: {}", a.label, fmt_pm(a.table1.mean, Some(a.table1.std), 1)),
+                Some(a) => format!(
+                    "{}: {}",
+                    a.label,
+                    fmt_pm(a.table1.mean, Some(a.table1.std), 1)
+                ),
                 None => "–".into(),
             });
         }
@@ -280,7 +284,11 @@ fn efficiency(study: &Study, plant: &PlantResults, paper: Option<&PaperReference
         params.dedup();
         let params = match params.as_slice() {
             [p] => fmt_thousands(*p as f64),
-            [lo, .., hi] => format!("{}–{}", fmt_thousands(*lo as f64), fmt_thousands(*hi as f64)),
+            [lo, .., hi] => format!(
+                "{}–{}",
+                fmt_thousands(*lo as f64),
+                fmt_thousands(*hi as f64)
+            ),
             [] => "–".into(),
         };
         let mut eps: Vec<usize> = se
@@ -384,7 +392,10 @@ fn aggregate(study: &Study) -> Option<String> {
 }
 
 fn list<T: ToString>(v: &[T]) -> String {
-    v.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(", ")
+    v.iter()
+        .map(|x| x.to_string())
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// The whole `summary.md`.
@@ -534,7 +545,14 @@ mod tests {
         assert_eq!(fmt_pm(498.66, Some(3.21), 1), "498.7 ± 3.2");
         assert_eq!(fmt_pm(14.6, None, 1), "14.6 ± –");
         assert_eq!(
-            fmt_iqm(499.0, Some(Interval { lo: 497.25, hi: 499.8 }), 1),
+            fmt_iqm(
+                499.0,
+                Some(Interval {
+                    lo: 497.25,
+                    hi: 499.8
+                }),
+                1
+            ),
             "499.0 [497.2, 499.8]"
         );
         assert_eq!(fmt_thousands(4610.0), "4,610");

@@ -317,8 +317,12 @@ impl Circuit {
             let (prev, cur) = self.states.split_at_mut(l * n);
             let cur = &mut cur[..n];
             gather(cur, &prev[(l - 1) * n..l * n], &self.forward_gather[..n]);
-            for (q, g) in gates[l * d..(l + 1) * d].iter().enumerate() {
-                apply_1q(cur, q, g);
+            let layer = &gates[l * d..(l + 1) * d];
+            // Indexing by a constant-trip-count `q` (not `enumerate`) lets the
+            // compiler unroll and turn every stride 1 << q into a constant.
+            #[allow(clippy::needless_range_loop)]
+            for q in 0..d {
+                apply_1q(cur, q, &layer[q]);
             }
         }
     }
@@ -385,8 +389,10 @@ impl Circuit {
                 g[2] = v[2];
             }
             if l > 0 {
-                for (q, g) in self.gates[l * d..(l + 1) * d].iter().enumerate() {
-                    apply_1q(work, q, &g.adjoint());
+                let layer = &self.gates[l * d..(l + 1) * d];
+                #[allow(clippy::needless_range_loop)]
+                for q in 0..d {
+                    apply_1q(work, q, &layer[q].adjoint());
                 }
                 gather(scratch, work, &self.backward_gather[..n]);
                 work.copy_from_slice(scratch);
@@ -439,8 +445,10 @@ impl Circuit {
         apply_1q(work, q, extra);
         for later in l + 1..self.layers {
             gather(scratch, work, &self.forward_gather[..n]);
-            for (qq, g) in self.gates[later * d..(later + 1) * d].iter().enumerate() {
-                apply_1q(scratch, qq, g);
+            let layer = &self.gates[later * d..(later + 1) * d];
+            #[allow(clippy::needless_range_loop)]
+            for qq in 0..d {
+                apply_1q(scratch, qq, &layer[qq]);
             }
             work.copy_from_slice(scratch);
         }

@@ -184,7 +184,12 @@ impl Mat2 {
     pub fn from_bloch(n: [f64; 3]) -> Mat2 {
         let [x, y, z] = n;
         Mat2 {
-            m: [C64::new(z, 0.0), C64::new(x, -y), C64::new(x, y), C64::new(-z, 0.0)],
+            m: [
+                C64::new(z, 0.0),
+                C64::new(x, -y),
+                C64::new(x, y),
+                C64::new(-z, 0.0),
+            ],
         }
     }
 

@@ -19,12 +19,16 @@ pub(crate) fn apply_1q(state: &mut [C64], q: usize, u: &Mat2) {
             pair[1] = u10 * a + u11 * b;
         }
     } else {
+        // Strides ≥ 2 are even: two independent pairs per step, which the
+        // optimiser packs into one 256-bit register each.
         for block in state.chunks_exact_mut(2 * stride) {
             let (lo, hi) = block.split_at_mut(stride);
-            for (x, y) in lo.iter_mut().zip(hi.iter_mut()) {
-                let (a, b) = (*x, *y);
-                *x = u00 * a + u01 * b;
-                *y = u10 * a + u11 * b;
+            for (x, y) in lo.chunks_exact_mut(2).zip(hi.chunks_exact_mut(2)) {
+                let (a0, a1, b0, b1) = (x[0], x[1], y[0], y[1]);
+                x[0] = u00 * a0 + u01 * b0;
+                x[1] = u00 * a1 + u01 * b1;
+                y[0] = u10 * a0 + u11 * b0;
+                y[1] = u10 * a1 + u11 * b1;
             }
         }
     }

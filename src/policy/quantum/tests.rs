@@ -259,7 +259,11 @@ fn simd_and_portable_kernels_agree_bit_for_bit() {
         for method in [GradMethod::Adjoint, GradMethod::ParameterShift] {
             let mut out = Vec::new();
             for c in [&mut fast, &mut portable] {
-                let (mut ev, mut gt, mut ga) = (vec![0.0; obs.len()], vec![0.0; theta.len()], vec![0.0; angles.len()]);
+                let (mut ev, mut gt, mut ga) = (
+                    vec![0.0; obs.len()],
+                    vec![0.0; theta.len()],
+                    vec![0.0; angles.len()],
+                );
                 c.gradient(&angles, &theta, &w, method, &mut ev, &mut gt, &mut ga);
                 out.push((ev, gt, ga));
             }

@@ -1,0 +1,206 @@
+//! Training recordings: the learning curve of every episode, and the plant for
+//! a bounded subset of episodes, through the trainer's [`Observer`] hooks.
+
+use std::path::Path;
+use std::sync::Arc;
+
+use rerun::archetypes::{Scalars, SeriesLines};
+use rerun::components::{AggregationPolicy, Color};
+use rerun::log::TimeColumn;
+
+use super::{EpisodeStart, Frames, RecordMeta, Recorder, path};
+use crate::plant::{Backend, Env, PlantSpec};
+use crate::train::{EpisodeLog, Observer};
+
+/// Which training episodes get the plant recorded step by step: the first, the
+/// last and every K-th (K = 50 by default), so a long run stays a few MB.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RecordEvery(pub usize);
+
+impl Default for RecordEvery {
+    fn default() -> Self {
+        RecordEvery(50)
+    }
+}
+
+impl RecordEvery {
+    /// Whether episode `e` of `total` is recorded.
+    pub fn wants(self, e: usize, total: usize) -> bool {
+        e == 0 || e + 1 == total || (self.0 > 0 && e.is_multiple_of(self.0))
+    }
+}
+
+/// One learning-curve point.
+struct Row {
+    step: i64,
+    episode: i64,
+    ret: f64,
+    ma10: f64,
+    loss: f64,
+    grad_norm: f64,
+    lr: f64,
+}
+
+/// An [`Observer`] that records a training run; [`TrainRecorder::save`] writes it.
+pub struct TrainRecorder {
+    rec: Recorder,
+    every: RecordEvery,
+    total: usize,
+    seed: u64,
+    sigma: f64,
+    horizon: usize,
+    /// Recorded episodes whose place on the `step` timeline is not known yet
+    /// (with several episodes per update, their rows arrive after all of them ran).
+    pending: Vec<Frames>,
+    /// Frames of all training episodes before the next row's episode.
+    frames_before: i64,
+    returns: Vec<f64>,
+    rows: Vec<Row>,
+    error: Option<anyhow::Error>,
+}
+
+impl TrainRecorder {
+    /// A recorder for a run of `episodes` episodes on `spec` with training seed `seed` and noise σ.
+    pub fn new(
+        spec: &Arc<PlantSpec>,
+        backend: Backend,
+        meta: &RecordMeta,
+        episodes: usize,
+        sigma: f64,
+        every: RecordEvery,
+    ) -> anyhow::Result<Self> {
+        let mut meta = meta.clone();
+        if meta.title.is_empty() {
+            meta.title = format!(
+                "{} {} training, seed {}",
+                spec.name(),
+                meta.agent,
+                meta.seed
+            );
+        }
+        meta.extra
+            .push(("record_every".into(), every.0.to_string()));
+        Ok(TrainRecorder {
+            rec: Recorder::build(spec, backend, &meta, true)?,
+            every,
+            total: episodes,
+            seed: meta.seed,
+            sigma,
+            horizon: spec.horizon(),
+            pending: Vec::new(),
+            frames_before: 0,
+            returns: Vec::new(),
+            rows: Vec::new(),
+            error: None,
+        })
+    }
+
+    fn learning_curve(&self) -> anyhow::Result<()> {
+        if self.rows.is_empty() {
+            return Ok(());
+        }
+        let rec = self.rec.rec();
+        let dt = self.rec.spec().dt();
+        let times = [
+            TimeColumn::new_sequence("step", self.rows.iter().map(|r| r.step)),
+            TimeColumn::new_duration_secs("sim_time", self.rows.iter().map(|r| r.step as f64 * dt)),
+            TimeColumn::new_sequence("episode", self.rows.iter().map(|r| r.episode)),
+        ];
+        let series: [(&str, &str, [u8; 3], fn(&Row) -> f64); 5] = [
+            ("return", "return", [150, 150, 150], |r| r.ret),
+            ("return_ma10", "MA(10)", [90, 200, 255], |r| r.ma10),
+            ("loss", "loss", [230, 150, 80], |r| r.loss),
+            ("grad_norm", "‖∇L‖", [200, 120, 200], |r| r.grad_norm),
+            ("lr", "lr", [120, 200, 120], |r| r.lr),
+        ];
+        for (name, label, c, get) in series {
+            let p = path(&["train", name]);
+            rec.log_static(
+                p.clone(),
+                &SeriesLines::new()
+                    .with_names([label])
+                    .with_colors([Color::from_rgb(c[0], c[1], c[2])])
+                    .with_aggregation_policy(AggregationPolicy::Off),
+            )?;
+            rec.send_columns(
+                p,
+                times.clone(),
+                Scalars::new(self.rows.iter().map(get)).columns_of_unit_batches()?,
+            )?;
+        }
+        Ok(())
+    }
+
+    /// Encodes the recording and writes it atomically to `path`; returns bytes written.
+    pub fn save(self, path: &Path) -> anyhow::Result<u64> {
+        let bytes = self.finish()?;
+        crate::io::write_atomic(path, &bytes)?;
+        Ok(bytes.len() as u64)
+    }
+
+    /// Encodes the recording as `.rrd` bytes.
+    pub fn finish(mut self) -> anyhow::Result<Vec<u8>> {
+        if let Some(e) = self.error.take() {
+            return Err(e);
+        }
+        self.learning_curve()?;
+        self.rec.finish()
+    }
+}
+
+impl Observer for TrainRecorder {
+    fn wants_steps(&self, e: usize) -> bool {
+        self.every.wants(e, self.total)
+    }
+
+    fn step(
+        &mut self,
+        e: usize,
+        env: &mut Env,
+        action: Option<usize>,
+        probs: &[f64],
+        readout: Option<&[f64]>,
+        reward: f64,
+    ) {
+        if action.is_none() {
+            if let Some(f) = self.rec.take_current() {
+                self.pending.push(f);
+            }
+            self.rec.begin_episode(EpisodeStart {
+                index: e,
+                seed: crate::train::train_episode_seed(self.seed, e),
+                sigma: self.sigma,
+                label: "training".into(),
+            });
+        }
+        self.rec.step(env, action, probs, readout, reward);
+    }
+
+    fn episode_done(&mut self, row: &EpisodeLog) {
+        if let Some(f) = self.rec.take_current() {
+            self.pending.push(f);
+        }
+        let base = self.frames_before;
+        self.frames_before += row.length as i64 + 1;
+        if let Some(k) = self.pending.iter().position(|f| f.index() == row.episode) {
+            let f = self.pending.remove(k);
+            debug_assert_eq!(f.len(), row.length + 1);
+            let truncated = row.length >= self.horizon;
+            if let Err(err) = self.rec.send_frames(&f, base, !truncated, truncated) {
+                self.error.get_or_insert(err);
+            }
+        }
+        self.returns.push(row.ret);
+        let k = self.returns.len().saturating_sub(10);
+        let ma10 = self.returns[k..].iter().sum::<f64>() / (self.returns.len() - k) as f64;
+        self.rows.push(Row {
+            step: self.frames_before - 1,
+            episode: row.episode as i64,
+            ret: row.ret,
+            ma10,
+            loss: row.loss,
+            grad_norm: row.grad_norm,
+            lr: row.lr,
+        });
+    }
+}

@@ -1,0 +1,288 @@
+//! The benchmark matrix through the real binary: bit-identical results
+//! whatever --jobs, order or sharding; resume after kill -9; merge; bad files.
+
+mod common;
+use std::path::Path;
+use std::process::Command;
+
+use common::*;
+
+fn run_matrix(file: &str, out: &Path, extra: &[&str]) {
+    let f = manifest(file);
+    let mut args = vec![
+        "matrix",
+        f.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--no-report",
+    ];
+    args.extend_from_slice(extra);
+    let o = cpsbench(&args);
+    assert!(
+        o.status.success(),
+        "matrix {args:?} failed:\n{}",
+        stderr(&o)
+    );
+}
+
+/// Every deterministic file of a result directory, as (relative path, bytes).
+fn deterministic_files(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut out = vec![(
+        "summary.csv".to_string(),
+        std::fs::read(dir.join("summary.csv")).unwrap(),
+    )];
+    let mut cells: Vec<_> = std::fs::read_dir(dir.join("cells"))
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .collect();
+    cells.sort();
+    for c in cells {
+        for f in [
+            "reward_log.csv",
+            "eval.csv",
+            "eval_episodes.csv",
+            "config.json",
+            "policy_classical.safetensors",
+            "policy_quantum.safetensors",
+        ] {
+            let p = c.join(f);
+            if p.exists() {
+                out.push((
+                    format!("{}/{f}", c.file_name().unwrap().to_string_lossy()),
+                    std::fs::read(p).unwrap(),
+                ));
+            }
+        }
+    }
+    out
+}
+
+fn assert_same(a: &Path, b: &Path) {
+    let (fa, fb) = (deterministic_files(a), deterministic_files(b));
+    assert_eq!(fa.len(), fb.len(), "different file sets");
+    for ((na, ba), (nb, bb)) in fa.iter().zip(&fb) {
+        assert_eq!(na, nb);
+        assert!(
+            ba == bb,
+            "{na} differs between {} and {}",
+            a.display(),
+            b.display()
+        );
+    }
+}
+
+#[test]
+fn results_are_bit_identical_whatever_jobs_and_sharding() {
+    let d = tmpdir();
+    let one = d.path().join("jobs1");
+    let two = d.path().join("jobs2");
+    run_matrix("tests/matrices/small.toml", &one, &["--jobs", "1"]);
+    run_matrix("tests/matrices/small.toml", &two, &["--jobs", "2"]);
+    assert_same(&one, &two);
+    let summary = std::fs::read_to_string(one.join("summary.csv")).unwrap();
+    assert_eq!(
+        summary.lines().count(),
+        1 + 6 * 2,
+        "6 cells × 2 σ rows:\n{summary}"
+    );
+    // Three shards, run in reverse order, merged, equal the single run.
+    let shards: Vec<_> = (0..3).map(|i| d.path().join(format!("shard{i}"))).collect();
+    for i in (0..3).rev() {
+        run_matrix(
+            "tests/matrices/small.toml",
+            &shards[i],
+            &["--shard", &format!("{i}/3"), "--jobs", "1"],
+        );
+        let n = std::fs::read_dir(shards[i].join("cells")).unwrap().count();
+        assert_eq!(n, 2, "shard {i} holds 2 of the 6 cells");
+    }
+    let merged = d.path().join("merged");
+    let mut args = vec!["merge".to_string()];
+    args.extend(shards.iter().map(|s| s.display().to_string()));
+    args.extend([
+        "--out".into(),
+        merged.display().to_string(),
+        "--no-report".into(),
+    ]);
+    let o = cpsbench(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_same(&one, &merged);
+}
+
+#[test]
+fn resume_after_kill_recomputes_only_the_cells_in_flight() {
+    let d = tmpdir();
+    let full = d.path().join("full");
+    run_matrix("tests/matrices/slow.toml", &full, &["--jobs", "1"]);
+    let killed = d.path().join("killed");
+    let f = manifest("tests/matrices/slow.toml");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_cpsbench"))
+        .args([
+            "matrix",
+            f.to_str().unwrap(),
+            "--out",
+            killed.to_str().unwrap(),
+            "--quiet",
+            "--no-report",
+            "--jobs",
+            "1",
+        ])
+        .spawn()
+        .unwrap();
+    // Wait until at least one cell has finished, then kill -9 mid-run.
+    let cells = killed.join("cells");
+    let start = std::time::Instant::now();
+    loop {
+        let done = std::fs::read_dir(&cells)
+            .map(|r| {
+                r.flatten()
+                    .filter(|e| !e.file_name().to_string_lossy().starts_with('.'))
+                    .count()
+            })
+            .unwrap_or(0);
+        if done >= 2 || start.elapsed().as_secs() > 120 {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    child.kill().unwrap(); // SIGKILL
+    let status = child.wait().unwrap();
+    assert!(
+        !status.success(),
+        "the run should have been killed before finishing"
+    );
+    let finished: Vec<String> = std::fs::read_dir(&cells)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| !n.starts_with('.'))
+        .collect();
+    assert!(
+        !finished.is_empty() && finished.len() < 6,
+        "killed after {} cells",
+        finished.len()
+    );
+    for c in &finished {
+        // Every visible cell is complete: it only appears by rename once written.
+        assert!(
+            cells.join(c).join("done.json").exists(),
+            "{c} is visible but incomplete"
+        );
+    }
+    // Without --resume the finished cells are protected.
+    let o = cpsbench(&[
+        "matrix",
+        f.to_str().unwrap(),
+        "--out",
+        killed.to_str().unwrap(),
+        "--quiet",
+        "--no-report",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("--resume"), "{}", stderr(&o));
+    run_matrix(
+        "tests/matrices/slow.toml",
+        &killed,
+        &["--resume", "--jobs", "2"],
+    );
+    assert_same(&full, &killed);
+    assert!(
+        std::fs::read_dir(&cells)
+            .unwrap()
+            .flatten()
+            .all(|e| !e.file_name().to_string_lossy().starts_with('.')),
+        "no partial cells left"
+    );
+}
+
+#[test]
+fn bad_matrix_files_get_clear_errors() {
+    let d = tmpdir();
+    let base = std::fs::read_to_string(manifest("tests/matrices/small.toml")).unwrap();
+    let cases: Vec<(&str, String, &str)> = vec![
+        (
+            "unknown_agent",
+            base.replace("preset = \"vqc-paper\"", "preset = \"vqc-papr\""),
+            "unknown preset `vqc-papr`",
+        ),
+        (
+            "unknown_agent_kind",
+            base.replace("agent = \"classical\"", "agent = \"clasical\""),
+            "agent `mlp-8`",
+        ),
+        (
+            "empty_seeds",
+            base.replace("seeds = [0, 1, 2]", "seeds = []"),
+            "`matrix.seeds` is empty",
+        ),
+        (
+            "negative_sigma",
+            base.replace("eval_noise = [0.0, 0.05]", "eval_noise = [0.0, -0.05]"),
+            "σ must be a finite number ≥ 0",
+        ),
+        (
+            "duplicate_cells",
+            base.replace("seeds = [0, 1, 2]", "seeds = [0, 1, 1]"),
+            "duplicate cell key `cartpole__mlp-8__s1__n0`",
+        ),
+        (
+            "unknown_field",
+            base.replace(
+                "eval_episodes = 4",
+                "eval_episodes = 4\nevaluation_episodes = 4",
+            ),
+            "unknown field `evaluation_episodes`",
+        ),
+        (
+            "bad_option",
+            base.replace("hidden = 8", "hidden = 0"),
+            "--hidden must be at least 1",
+        ),
+        (
+            "unknown_plant",
+            base.replace("plants = [\"cartpole\"]", "plants = [\"cartpol\"]"),
+            "unknown plant `cartpol`",
+        ),
+    ];
+    for (name, text, want) in cases {
+        let p = d.path().join(format!("{name}.toml"));
+        std::fs::write(&p, text).unwrap();
+        let out = d.path().join(format!("out-{name}"));
+        let o = cpsbench(&[
+            "matrix",
+            p.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+        ]);
+        assert_eq!(o.status.code(), Some(1), "{name}");
+        let e = stderr(&o);
+        assert!(e.contains(want), "{name}: wanted `{want}` in:\n{e}");
+        assert!(
+            e.contains(&format!("{name}.toml")),
+            "{name}: the error names the file:\n{e}"
+        );
+        assert!(!e.contains("panicked"));
+    }
+    // An unwritable --out.
+    let o = cpsbench(&[
+        "matrix",
+        manifest("tests/matrices/small.toml").to_str().unwrap(),
+        "--out",
+        "/proc/cpsbench-nope",
+        "--quiet",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("/proc/cpsbench-nope"), "{}", stderr(&o));
+    // A bad shard.
+    let o = cpsbench(&[
+        "matrix",
+        manifest("tests/matrices/small.toml").to_str().unwrap(),
+        "--shard",
+        "3/3",
+    ]);
+    assert_ne!(o.status.code(), Some(0));
+    assert!(stderr(&o).contains("0 ≤ i < n"), "{}", stderr(&o));
+}

@@ -1,0 +1,367 @@
+//! `cpsbench report`: builds a small synthetic matrix result directory with
+//! known numbers, runs `write_report`, and checks the tables and plots.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use cpsbench::report::write_report;
+
+/// Per-seed σ = 0 mean returns. MLP: mean 492.8, sample std √66.7 = 8.167,
+/// IQM = mean(490, 495, 499) = 494.667. VQC: an outlier seed (100) pulls the
+/// mean to 30.4 while the IQM stays at mean(12, 14, 16) = 14.0.
+const MLP_RET: [f64; 5] = [480.0, 490.0, 495.0, 499.0, 500.0];
+const VQC_RET: [f64; 5] = [10.0, 12.0, 14.0, 16.0, 100.0];
+const SIGMAS: [f64; 4] = [0.0, 0.02, 0.05, 0.1];
+const M: usize = 10;
+const EPISODES: usize = 150;
+
+struct Opts {
+    plants: Vec<&'static str>,
+    greedy: bool,
+    paper: bool,
+}
+
+fn write(path: &Path, text: &str) {
+    std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+    std::fs::write(path, text).unwrap();
+}
+
+/// Writes DIR/{matrix.json, summary.csv, cells/*/{reward_log.csv, timing.json, config.json}}.
+fn synthetic_dir(dir: &Path, o: &Opts) {
+    let agents = serde_json::json!({
+        "mlp-64": {"agent": "classical", "episodes": EPISODES, "lr": 0.005, "hidden": 64,
+                    "layers": 3, "readout": "z0", "reupload": false, "input_scaling": false},
+        "vqc-paper": {"agent": "quantum", "episodes": EPISODES, "lr": 0.005, "hidden": 64,
+                       "layers": 3, "readout": "z0", "reupload": false, "input_scaling": false},
+    });
+    let meta = serde_json::json!({
+        "name": "synthetic", "seed": 7, "plants": o.plants, "agents": agents,
+        "agent_order": ["mlp-64", "vqc-paper"], "seeds": [0, 1, 2, 3, 4],
+        "train_noise": [0.0], "eval_noise": SIGMAS, "eval_episodes": M,
+        "greedy": o.greedy, "paper": o.paper,
+    });
+    write(
+        &dir.join("matrix.json"),
+        &serde_json::to_string_pretty(&meta).unwrap(),
+    );
+    let mut csv = String::from(
+        "cell,plant,agent,seed,train_noise,sigma,episodes,greedy,mean_return,std_return,\
+         success_rate,mean_length,num_params,train_episodes,train_env_steps,train_last100_mean\n",
+    );
+    for plant in &o.plants {
+        for (agent, base, params, secs) in [
+            ("mlp-64", MLP_RET, 4610, [10.0, 11.0, 12.0, 13.0, 14.0]),
+            ("vqc-paper", VQC_RET, 36, [20.0; 5]),
+        ] {
+            for seed in 0..5u64 {
+                let cell = format!("{plant}__{agent}__s{seed}__n0");
+                let steps = 1000 * (seed as usize + 1);
+                for &sigma in &SIGMAS {
+                    // Return falls by 200·σ; within-seed episode std is 5.
+                    let ret = base[seed as usize] - 200.0 * sigma;
+                    let succ = if agent == "mlp-64" { 0.9 } else { 0.0 };
+                    let _ = writeln!(
+                        csv,
+                        "{cell},{plant},{agent},{seed},0.0,{sigma:?},{M},{},{ret:?},5.0,{succ},{ret:?},{params},{EPISODES},{steps},{:?}",
+                        o.greedy,
+                        ret - 1.0
+                    );
+                }
+                let cdir = dir.join("cells").join(&cell);
+                let mut log = String::from("episode,return,length,loss,grad_norm,lr,env_steps\n");
+                for e in 0..EPISODES {
+                    let r = if agent == "mlp-64" {
+                        (10.0 + 4.0 * e as f64 + 7.0 * ((e * 7 + seed as usize * 3) % 11) as f64)
+                            .min(500.0)
+                    } else {
+                        9.0 + ((e + seed as usize) % 13) as f64
+                    };
+                    let _ = writeln!(log, "{e},{r:?},{r},0.1,0.5,0.005,{}", e * 20);
+                }
+                write(&cdir.join("reward_log.csv"), &log);
+                let timing = serde_json::json!({
+                    "train_seconds": secs[seed as usize], "eval_seconds": 1.5,
+                    "env_steps": steps, "us_per_step": 2.5, "eval_env_steps": 4000,
+                });
+                write(&cdir.join("timing.json"), &timing.to_string());
+                write(
+                    &cdir.join("config.json"),
+                    &serde_json::json!({"train": agents[agent], "num_params": params}).to_string(),
+                );
+            }
+        }
+    }
+    write(&dir.join("summary.csv"), &csv);
+}
+
+fn paper_opts() -> Opts {
+    Opts {
+        plants: vec!["cartpole"],
+        greedy: false,
+        paper: true,
+    }
+}
+
+/// The `[lo, hi]` that follows `prefix` in `text`.
+fn ci_after(text: &str, prefix: &str) -> (f64, f64) {
+    let at = text
+        .find(prefix)
+        .unwrap_or_else(|| panic!("`{prefix}` not in:\n{text}"));
+    let rest = &text[at + prefix.len()..];
+    let close = rest.find(']').unwrap();
+    let mut it = rest[..close]
+        .split(',')
+        .map(|v| v.trim().parse::<f64>().unwrap());
+    (it.next().unwrap(), it.next().unwrap())
+}
+
+fn table<'a>(md: &'a str, title: &str) -> &'a str {
+    let start = md.find(title).unwrap_or_else(|| panic!("no `{title}`"));
+    let rest = &md[start..];
+    let end = rest[3..].find("\n### ").map_or(rest.len(), |e| e + 3);
+    &rest[..end]
+}
+
+#[test]
+fn report_tables_hold_the_expected_numbers() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    synthetic_dir(dir, &paper_opts());
+    let summary = write_report(dir).unwrap();
+    assert_eq!(summary.report_dir, dir.join("report"));
+    let md = std::fs::read_to_string(dir.join("report/summary.md")).unwrap();
+
+    let t1 = table(&md, "### Table I");
+    assert!(t1.contains("**sampled** actions"), "{t1}");
+    assert!(t1.contains("M = 10 episodes"), "{t1}");
+    let mlp = t1.lines().find(|l| l.starts_with("| `mlp-64`")).unwrap();
+    // mean ± sample std across seeds, IQM, pooled episodes (√(25 + 266.8/5) = 8.852).
+    assert!(mlp.contains("| 492.8 ± 8.2 |"), "{mlp}");
+    assert!(mlp.contains("| 494.7 ["), "{mlp}");
+    assert!(mlp.contains("| 492.8 ± 8.9 |"), "{mlp}");
+    assert!(mlp.contains("| 90.0 ± 0.0 |"), "{mlp}");
+    assert!(mlp.contains("MLP 2×64"), "{mlp}");
+    assert!(mlp.contains("MLP: 498.7 ± 3.2"), "{mlp}");
+    let (lo, hi) = ci_after(mlp, "| 494.7 [");
+    assert!(
+        (480.0..=494.7).contains(&lo) && (494.7..=500.0).contains(&hi),
+        "{mlp}"
+    );
+    let vqc = t1.lines().find(|l| l.starts_with("| `vqc-paper`")).unwrap();
+    assert!(vqc.contains("| 30.4 ± "), "{vqc}");
+    assert!(vqc.contains("| 14.0 ["), "{vqc}");
+    assert!(vqc.contains("VQC: 14.6 ± 4.8"), "{vqc}");
+
+    let t2 = table(&md, "### Table II");
+    assert!(
+        t2.contains("**sampled** actions") && t2.contains("M = 10"),
+        "{t2}"
+    );
+    // σ = 0.10: every seed loses 20 → MLP 472.8 ± 8.2, IQM 474.7; paper 440.0 ± 10.6.
+    let row = t2.lines().find(|l| l.starts_with("| 0.10 |")).unwrap();
+    assert!(row.contains("| 472.8 ± 8.2 | 474.7 ["), "{row}");
+    assert!(row.contains("| 440.0 ± 10.6 |"), "{row}");
+    assert!(row.contains("| 12.8 ± 5.2 |"), "{row}");
+    assert_eq!(t2.lines().filter(|l| l.starts_with("| 0.")).count(), 4);
+
+    let eff = table(&md, "### Efficiency");
+    assert!(
+        eff.contains("**sampled** actions") && eff.contains("M = 10"),
+        "{eff}"
+    );
+    let mlp = eff.lines().find(|l| l.starts_with("| `mlp-64`")).unwrap();
+    assert!(mlp.contains("| 4,610 |"), "{mlp}");
+    assert!(mlp.contains("| 12.00 ± 1.58 |"), "{mlp}");
+    assert!(mlp.contains("| 3,000 ± 1,581 |"), "{mlp}");
+    assert!(mlp.contains("| 2.50 ± 0.00 |"), "{mlp}");
+    assert!(mlp.contains("| ≈ 4,600 | 38.7 |"), "{mlp}");
+    let vqc = eff
+        .lines()
+        .find(|l| l.starts_with("| `vqc-paper`"))
+        .unwrap();
+    assert!(
+        vqc.contains("| 36 |") && vqc.contains("| 20.00 ± 0.00 |"),
+        "{vqc}"
+    );
+    assert!(vqc.contains("| 36 | 51.4 |"), "{vqc}");
+
+    // The terminal text gives the same numbers.
+    assert!(summary.text.contains("492.8 ± 8.2"), "{}", summary.text);
+    assert!(
+        summary.text.contains("paper MLP: 498.7 ± 3.2"),
+        "{}",
+        summary.text
+    );
+}
+
+fn check_png(path: &Path) {
+    let b = std::fs::read(path).unwrap();
+    assert!(
+        b.starts_with(b"\x89PNG\r\n\x1a\n"),
+        "{} is not a PNG",
+        path.display()
+    );
+    assert_eq!(&b[12..16], b"IHDR");
+    let w = u32::from_be_bytes(b[16..20].try_into().unwrap());
+    let h = u32::from_be_bytes(b[20..24].try_into().unwrap());
+    assert!(w >= 800 && h >= 400, "{}: {w}×{h}", path.display());
+    assert!(b.len() > 10_000, "{} looks empty", path.display());
+}
+
+fn check_svg(path: &Path) {
+    let s = std::fs::read_to_string(path).unwrap();
+    assert!(
+        s.trim_start().starts_with("<svg"),
+        "{} is not an SVG",
+        path.display()
+    );
+    assert!(
+        s.trim_end().ends_with("</svg>"),
+        "{} is truncated",
+        path.display()
+    );
+    assert!(s.contains("<text"), "{} has no text", path.display());
+}
+
+#[test]
+fn report_writes_all_eight_plots() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    synthetic_dir(dir, &paper_opts());
+    let summary = write_report(dir).unwrap();
+    assert_eq!(summary.files.len(), 9, "{:?}", summary.files);
+    for stem in [
+        "learning_curves",
+        "last100",
+        "noise_robustness",
+        "efficiency",
+    ] {
+        let png = dir.join("report").join(format!("{stem}.png"));
+        let svg = dir.join("report").join(format!("{stem}.svg"));
+        assert!(summary.files.contains(&png) && summary.files.contains(&svg));
+        check_png(&png);
+        check_svg(&svg);
+    }
+    let svg = std::fs::read_to_string(dir.join("report/learning_curves.svg")).unwrap();
+    assert!(svg.contains("training episode") && svg.contains("mlp-64"));
+    let svg = std::fs::read_to_string(dir.join("report/noise_robustness.svg")).unwrap();
+    assert!(svg.contains("paper MLP") && svg.contains("sampled actions, M = 10"));
+    // No temp files are left behind.
+    for e in std::fs::read_dir(dir.join("report")).unwrap() {
+        let name = e.unwrap().file_name().to_string_lossy().into_owned();
+        assert!(!name.starts_with('.'), "left over: {name}");
+    }
+}
+
+#[test]
+fn report_is_deterministic() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    synthetic_dir(dir, &paper_opts());
+    write_report(dir).unwrap();
+    let a = std::fs::read(dir.join("report/summary.md")).unwrap();
+    let a_svg = std::fs::read(dir.join("report/noise_robustness.svg")).unwrap();
+    write_report(dir).unwrap();
+    assert_eq!(a, std::fs::read(dir.join("report/summary.md")).unwrap());
+    assert_eq!(
+        a_svg,
+        std::fs::read(dir.join("report/noise_robustness.svg")).unwrap()
+    );
+}
+
+#[test]
+fn greedy_non_paper_multi_plant_report() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    synthetic_dir(
+        dir,
+        &Opts {
+            plants: vec!["cartpole", "acrobot"],
+            greedy: true,
+            paper: false,
+        },
+    );
+    let summary = write_report(dir).unwrap();
+    // summary.md + 2 plants × 4 figures × 2 formats.
+    assert_eq!(summary.files.len(), 17);
+    for plant in ["cartpole", "acrobot"] {
+        check_png(&dir.join(format!("report/learning_curves_{plant}.png")));
+        check_svg(&dir.join(format!("report/efficiency_{plant}.svg")));
+    }
+    let md = std::fs::read_to_string(dir.join("report/summary.md")).unwrap();
+    assert!(md.contains("## Plant `cartpole`") && md.contains("## Plant `acrobot`"));
+    assert!(!md.contains("**sampled**") && md.contains("**greedy** actions"));
+    assert!(
+        !md.contains("Paper"),
+        "no paper columns outside the paper's study"
+    );
+    // Across plants: 2 plants × 5 seeds of success rate; MLP is 90% everywhere.
+    let agg = &md[md.find("## Across plants").unwrap()..];
+    let mlp = agg.lines().find(|l| l.starts_with("| `mlp-64`")).unwrap();
+    assert!(
+        mlp.contains("| 2 | 10 | 90.0 ± 0.0 | 90.0 [90.0, 90.0] |"),
+        "{mlp}"
+    );
+}
+
+#[test]
+fn missing_summary_csv_is_a_clear_error() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    synthetic_dir(dir, &paper_opts());
+    std::fs::remove_file(dir.join("summary.csv")).unwrap();
+    let err = format!("{:#}", write_report(dir).unwrap_err());
+    assert!(err.contains("summary.csv"), "{err}");
+    assert!(err.contains(&dir.display().to_string()), "{err}");
+}
+
+#[test]
+fn other_bad_inputs_name_the_file() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let err = format!("{:#}", write_report(&dir.join("nope")).unwrap_err());
+    assert!(
+        err.contains("nope") && err.contains("does not exist"),
+        "{err}"
+    );
+
+    synthetic_dir(dir, &paper_opts());
+    std::fs::remove_file(dir.join("cells/cartpole__vqc-paper__s3__n0/reward_log.csv")).unwrap();
+    let err = format!("{:#}", write_report(dir).unwrap_err());
+    assert!(
+        err.contains("cartpole__vqc-paper__s3__n0/reward_log.csv"),
+        "{err}"
+    );
+
+    let csv = std::fs::read_to_string(dir.join("summary.csv")).unwrap();
+    let csv = csv.replacen("success_rate", "succ", 1);
+    std::fs::write(dir.join("summary.csv"), csv).unwrap();
+    let err = format!("{:#}", write_report(dir).unwrap_err());
+    assert!(
+        err.contains("summary.csv") && err.contains("success_rate"),
+        "{err}"
+    );
+
+    std::fs::write(dir.join("matrix.json"), "{").unwrap();
+    let err = format!("{:#}", write_report(dir).unwrap_err());
+    assert!(err.contains("matrix.json"), "{err}");
+}
+
+#[test]
+fn missing_timing_is_not_fatal() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    synthetic_dir(dir, &paper_opts());
+    for s in 0..5 {
+        std::fs::remove_file(dir.join(format!("cells/cartpole__vqc-paper__s{s}__n0/timing.json")))
+            .unwrap();
+    }
+    write_report(dir).unwrap();
+    let md = std::fs::read_to_string(dir.join("report/summary.md")).unwrap();
+    let eff = table(&md, "### Efficiency");
+    let vqc = eff
+        .lines()
+        .find(|l| l.starts_with("| `vqc-paper`"))
+        .unwrap();
+    assert!(vqc.contains("| n/a |"), "{vqc}");
+}
