@@ -47,9 +47,9 @@ pub enum Baseline {
     /// bₜ = 0.
     None,
     /// bₜ = mean of all returns Gₜ in the update's batch (per-episode mean when batch = 1).
-    #[default]
     Mean,
     /// bₜ = V(sₜ), a learned value MLP fitted to the returns by MSE (the paper's bₜ ≈ V^π(sₜ)).
+    #[default]
     Value,
 }
 
@@ -94,13 +94,13 @@ pub struct TrainConfig {
     #[arg(long, default_value_t = 0.005)]
     pub lr: f64,
     /// Exponential learning-rate decay per episode: lr_e = lr · decay^e.
-    #[arg(long, default_value_t = 0.998)]
+    #[arg(long, default_value_t = 0.993)]
     pub lr_decay: f64,
     /// Discount factor γ.
     #[arg(long, default_value_t = 0.99)]
     pub gamma: f64,
     /// Baseline bₜ: none, mean (of the batch's returns), or value (learned V(s)).
-    #[arg(long, value_enum, default_value_t = Baseline::Mean)]
+    #[arg(long, value_enum, default_value_t = Baseline::Value)]
     pub baseline: Baseline,
     /// Normalise advantages to zero mean and unit std over each batch.
     #[arg(long, default_value_t = true, action = clap::ArgAction::Set, value_name = "BOOL")]
@@ -139,8 +139,10 @@ pub struct TrainConfig {
     /// VQC encoding scale κ (eq. 16: s̃ = clip(s, ±s_max)·κπ/s_max).
     #[arg(long, default_value_t = 1.0)]
     pub kappa: f64,
-    /// VQC s_max per observation dimension (comma list or one value); default: the plant's scales.
-    #[arg(long, value_name = "S[,S...]")]
+    /// VQC clipping bound s_max of eq. 16: one value for every dimension (the paper's scalar),
+    /// a comma list per dimension, or `plant` for each observation's natural scale from the plant
+    /// file. Default: one scalar, the largest of the plant's observation scales.
+    #[arg(long, value_name = "S[,S...]|plant")]
     pub s_max: Option<String>,
     /// VQC readout noise σ_z (eq. 10) added to ⟨O⟩ while acting.
     #[arg(long, default_value_t = 0.0)]
@@ -168,9 +170,9 @@ impl Default for TrainConfig {
             agent: AgentKind::Classical,
             episodes: 400,
             lr: 0.005,
-            lr_decay: 0.998,
+            lr_decay: 0.993,
             gamma: 0.99,
-            baseline: Baseline::Mean,
+            baseline: Baseline::Value,
             normalize_advantages: true,
             entropy: 0.01,
             l2: 0.0,
@@ -310,8 +312,12 @@ impl TrainConfig {
 
     /// VQC s_max per observation dimension.
     pub fn s_max(&self, spec: &PlantSpec) -> anyhow::Result<Vec<f64>> {
-        let v = match &self.s_max {
-            None => spec.obs_scales(),
+        let v = match self.s_max.as_deref() {
+            None => {
+                let m = spec.obs_scales().into_iter().fold(0.0, f64::max);
+                vec![m; spec.obs_dim()]
+            }
+            Some("plant") => spec.obs_scales(),
             Some(s) => crate::noise::broadcast(
                 &crate::noise::parse_list(s, "--s-max")?,
                 spec.obs_dim(),

@@ -71,7 +71,9 @@ fn synthetic_dir(dir: &Path, o: &Opts) {
                 let mut log = String::from("episode,return,length,loss,grad_norm,lr,env_steps\n");
                 for e in 0..EPISODES {
                     let r = if agent == "mlp-64" {
-                        (10.0 + 4.0 * e as f64 + 7.0 * ((e * 7 + seed as usize * 3) % 11) as f64)
+                        (10.0
+                            + (2.5 + 0.5 * seed as f64) * e as f64
+                            + 7.0 * ((e * 7 + seed as usize * 3) % 11) as f64)
                             .min(500.0)
                     } else {
                         9.0 + ((e + seed as usize) % 13) as f64
@@ -225,8 +227,11 @@ fn check_svg(path: &Path) {
 
 #[test]
 fn report_writes_all_eight_plots() {
-    let tmp = tempfile::tempdir().unwrap();
-    let dir = tmp.path();
+    // Kept under target/tmp (not a tempdir) so the last sample report can be
+    // opened and looked at: target/tmp/report_sample/report/.
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("report_sample");
+    let _ = std::fs::remove_dir_all(&dir);
+    let dir = dir.as_path();
     synthetic_dir(dir, &paper_opts());
     let summary = write_report(dir).unwrap();
     assert_eq!(summary.files.len(), 9, "{:?}", summary.files);

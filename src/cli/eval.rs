@@ -38,6 +38,10 @@ pub struct EvalArgs {
     /// Print JSON (one object for one σ and seed, else an array) instead of a table.
     #[arg(long)]
     pub json: bool,
+    /// Write Rerun recordings of the best, worst and median episode at each σ into this folder,
+    /// one `eval_seed<S>_sigma<σ>.rrd` per seed and σ. Open one with `cpsbench replay FILE.rrd`.
+    #[arg(long, value_name = "DIR")]
+    pub record: Option<PathBuf>,
     /// Other noise and fault settings applied during evaluation.
     #[command(flatten)]
     pub faults: FaultArgs,
@@ -101,7 +105,11 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
         anyhow::bail!("--episodes must be at least 1");
     }
     let base = a.faults.to_config()?;
+    if let Some(d) = &a.record {
+        crate::io::ensure_writable_dir(d).map_err(|e| anyhow::anyhow!("--record: {e:#}"))?;
+    }
     let mut rows: Vec<(u64, EvalSummary)> = Vec::new();
+    let mut recorded = Vec::new();
     for seed in &seeds {
         for (j, s) in sigmas.iter().enumerate() {
             let r = eval::evaluate(
@@ -116,6 +124,44 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
                 a.greedy,
                 None,
             )?;
+            if let Some(dir) = &a.record {
+                let picks = crate::record::best_worst_median_labeled(&r.returns);
+                let file = dir.join(format!("eval_seed{seed}_sigma{s}.rrd"));
+                let meta = crate::record::RecordMeta {
+                    agent: loaded.policy.kind().to_string(),
+                    seed: *seed,
+                    title: format!(
+                        "{} eval of {}, σ = {s}, seed {seed}",
+                        spec.name(),
+                        a.policy.display()
+                    ),
+                    episode_labels: picks.iter().map(|(_, l)| l.clone()).collect(),
+                    extra: vec![("policy_file".into(), a.policy.display().to_string())],
+                };
+                let episodes: Vec<usize> = picks.iter().map(|(i, _)| *i).collect();
+                let bytes = crate::record::record_eval_episodes(
+                    &file,
+                    loaded.policy.as_mut(),
+                    &spec,
+                    backend,
+                    &base,
+                    *s,
+                    j,
+                    *seed,
+                    a.greedy,
+                    &episodes,
+                    &meta,
+                )?;
+                let what: Vec<String> = picks
+                    .iter()
+                    .map(|(i, l)| format!("{l} #{i} ({:.1})", r.returns[*i]))
+                    .collect();
+                recorded.push(format!(
+                    "wrote {} ({bytes} bytes): {}",
+                    file.display(),
+                    what.join(", ")
+                ));
+            }
             rows.push((*seed, r));
         }
     }
@@ -157,6 +203,9 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
                 r.sigma, r.mean_return, r.std_return, r.success_rate, r.mean_length
             );
         }
+    }
+    for line in &recorded {
+        eprintln!("{line}");
     }
     Ok(())
 }

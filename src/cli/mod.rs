@@ -7,6 +7,7 @@
 mod eval;
 mod matrix;
 mod plants;
+mod replay;
 mod rollout;
 mod train;
 
@@ -39,6 +40,8 @@ pub enum Command {
     Eval(eval::EvalArgs),
     /// Print a saved policy's action probabilities for one observation, as JSON.
     Act(eval::ActArgs),
+    /// Open a recording (.rrd) in the Rerun viewer, or say how to install the matching viewer.
+    Replay(replay::ReplayArgs),
     /// Run a benchmark matrix (plants × agents × seeds × noise) in parallel, resumable and shardable.
     Matrix(matrix::MatrixArgs),
     /// Combine the output directories of matrix shards into one result.
@@ -193,6 +196,7 @@ pub fn run(cli: Cli, given: &[String]) -> i32 {
         Command::Train(a) => train::run(*a, given),
         Command::Eval(a) => eval::run(a),
         Command::Act(a) => eval::run_act(a),
+        Command::Replay(a) => replay::run(a),
         Command::Matrix(a) => matrix::run(a),
         Command::Merge(a) => matrix::run_merge(a),
         Command::Report(a) => matrix::run_report(a),

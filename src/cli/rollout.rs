@@ -39,6 +39,10 @@ pub struct RolloutArgs {
     /// Write every step (true state, observation, action, reward, flags) to this CSV file.
     #[arg(long, value_name = "FILE.csv")]
     pub dump: Option<PathBuf>,
+    /// Write a Rerun recording of every episode to this file: the plant drawn at every step,
+    /// true vs observed state, actions and rewards. Open it with `cpsbench replay FILE.rrd`.
+    #[arg(long, value_name = "FILE.rrd")]
+    pub record: Option<PathBuf>,
     /// Noise and fault settings.
     #[command(flatten)]
     pub noise: NoiseArgs,
@@ -74,23 +78,64 @@ pub fn run(a: RolloutArgs) -> anyhow::Result<()> {
                 .unwrap_or(std::path::Path::new(".")),
         )?;
     }
+    if let Some(p) = &a.record {
+        crate::record::check_writable(p)?;
+    }
+    let mut recorder = match &a.record {
+        Some(_) => Some(crate::record::Recorder::new(
+            &spec,
+            a.backend,
+            &crate::record::RecordMeta {
+                agent: a.policy.clone(),
+                seed: a.seed,
+                title: format!(
+                    "{} rollout, policy {}, seed {}",
+                    spec.name(),
+                    a.policy,
+                    a.seed
+                ),
+                ..Default::default()
+            },
+        )?),
+        None => None,
+    };
     let mut dump = a.dump.as_ref().map(|_| Dump::new(&env));
     let mut results = Vec::new();
     for e in 0..a.episodes {
+        let seed = episode_seed(a.seed, e as u64);
+        if let Some(r) = recorder.as_mut() {
+            r.begin_episode(crate::record::EpisodeStart {
+                index: e,
+                seed,
+                sigma: a.noise.noise,
+                label: String::new(),
+            });
+        }
         let r = run_episode(
             &mut env,
             &mut ctrl,
-            episode_seed(a.seed, e as u64),
+            seed,
             init.as_deref(),
             e,
             dump.as_mut(),
-            |_, _, _| {},
+            |env, action, reward| {
+                if let Some(r) = recorder.as_mut() {
+                    r.step(env, action, &[], None, reward);
+                }
+            },
         )?;
+        if let Some(rec) = recorder.as_mut() {
+            rec.end_episode(r.terminated, r.truncated)?;
+        }
         results.push(r);
     }
     if let (Some(p), Some(d)) = (&a.dump, &dump) {
         crate::io::write_text(p, &d.text)?;
     }
+    let recorded = match (&a.record, recorder) {
+        (Some(p), Some(r)) => Some((p, r.save(p)?)),
+        _ => None,
+    };
     let returns: Vec<f64> = results.iter().map(|r| r.ret).collect();
     let lengths: Vec<f64> = results.iter().map(|r| r.length as f64).collect();
     let (m, s) = mean_std(&returns);
@@ -138,6 +183,13 @@ pub fn run(a: RolloutArgs) -> anyhow::Result<()> {
     );
     if let Some(p) = &a.dump {
         println!("wrote {}", p.display());
+    }
+    if let Some((p, bytes)) = recorded {
+        println!(
+            "wrote {} ({bytes} bytes); open it with: cpsbench replay {}",
+            p.display(),
+            p.display()
+        );
     }
     Ok(())
 }

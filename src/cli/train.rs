@@ -29,6 +29,14 @@ pub struct TrainArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Write a Rerun recording of the run to `<out>/<exp>/train.rrd`: return (and MA(10)), loss,
+    /// gradient norm and learning rate per episode, and the plant step by step for the episodes
+    /// chosen by --record-every. Does not change any result.
+    #[arg(long)]
+    pub record: bool,
+    /// With --record: record the plant for the first and the last episode and every K-th one.
+    #[arg(long, value_name = "K", default_value_t = 50, requires = "record")]
+    pub record_every: usize,
     /// Noise and fault settings during training (besides --noise).
     #[command(flatten)]
     pub faults: FaultArgs,
@@ -38,7 +46,14 @@ pub struct TrainArgs {
 pub fn run(a: TrainArgs, given: &[String]) -> anyhow::Result<()> {
     let (cfg, noise) = match &a.from_config {
         Some(p) => {
-            let allowed = ["from_config", "exp", "out", "quiet"];
+            let allowed = [
+                "from_config",
+                "exp",
+                "out",
+                "quiet",
+                "record",
+                "record_every",
+            ];
             if let Some(bad) = given.iter().find(|g| !allowed.contains(&g.as_str())) {
                 anyhow::bail!(
                     "--{} cannot be combined with --from-config (the file fixes the whole configuration)",
@@ -74,7 +89,36 @@ pub fn run(a: TrainArgs, given: &[String]) -> anyhow::Result<()> {
         bar: bar.clone(),
         recent: Vec::new(),
     };
-    let outcome = train::train(&cfg, spec.clone(), &noise, &mut prog)?;
+    if a.record_every == 0 {
+        anyhow::bail!("--record-every must be at least 1");
+    }
+    let mut recorder = if a.record {
+        Some(crate::record::TrainRecorder::new(
+            &spec,
+            cfg.backend,
+            &crate::record::RecordMeta {
+                agent: format!("{:?}", cfg.agent).to_lowercase(),
+                seed: cfg.seed,
+                title: format!(
+                    "{} {:?} training `{}`, seed {}",
+                    spec.name(),
+                    cfg.agent,
+                    a.exp,
+                    cfg.seed
+                ),
+                ..Default::default()
+            },
+            cfg.episodes,
+            cfg.noise,
+            crate::record::RecordEvery(a.record_every),
+        )?)
+    } else {
+        None
+    };
+    let outcome = match recorder.as_mut() {
+        Some(r) => train::train(&cfg, spec.clone(), &noise, &mut Both(&mut prog, r))?,
+        None => train::train(&cfg, spec.clone(), &noise, &mut prog)?,
+    };
     bar.finish_and_clear();
     let rc = RunConfig {
         cpsbench_version: env!("CARGO_PKG_VERSION").into(),
@@ -86,7 +130,44 @@ pub fn run(a: TrainArgs, given: &[String]) -> anyhow::Result<()> {
     };
     save_run(&dir, &rc, &outcome)?;
     print_summary(&dir, &rc, &outcome.log, outcome.seconds, outcome.env_steps);
+    if let Some(r) = recorder {
+        let p = dir.join("train.rrd");
+        let bytes = r.save(&p)?;
+        println!(
+            "wrote {} ({bytes} bytes); open it with: cpsbench replay {}",
+            p.display(),
+            p.display()
+        );
+    }
     Ok(())
+}
+
+/// Forwards every hook to two observers (the progress bar and the recorder).
+struct Both<'a>(&'a mut dyn Observer, &'a mut dyn Observer);
+
+impl Observer for Both<'_> {
+    fn episode_done(&mut self, row: &EpisodeLog) {
+        self.0.episode_done(row);
+        self.1.episode_done(row);
+    }
+    fn wants_steps(&self, e: usize) -> bool {
+        self.0.wants_steps(e) || self.1.wants_steps(e)
+    }
+    fn step(
+        &mut self,
+        e: usize,
+        env: &mut crate::plant::Env,
+        action: Option<usize>,
+        probs: &[f64],
+        readout: Option<&[f64]>,
+        reward: f64,
+    ) {
+        for o in [&mut *self.0, &mut *self.1] {
+            if o.wants_steps(e) {
+                o.step(e, env, action, probs, readout, reward);
+            }
+        }
+    }
 }
 
 fn print_summary(dir: &Path, rc: &RunConfig, log: &[EpisodeLog], seconds: f64, steps: usize) {

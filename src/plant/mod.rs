@@ -18,6 +18,12 @@ use spec::{ObsFn, RewardSpec};
 pub trait Dynamics: Send {
     /// Overwrites the state x (in `[[state]]` order).
     fn set_state(&mut self, state: &[f64]);
+    /// Starts an episode from x_0: like [`Dynamics::set_state`], plus whatever a
+    /// backend does only at a reset (the rapier backend sets `rest_on` bodies
+    /// down on their surface).
+    fn reset(&mut self, state: &[f64]) {
+        self.set_state(state);
+    }
     /// Reads the state x.
     fn state(&self, out: &mut [f64]);
     /// Advances one control step with the given actuator levels.
@@ -29,6 +35,9 @@ pub trait Dynamics: Send {
 impl Dynamics for rapier::RapierPlant {
     fn set_state(&mut self, state: &[f64]) {
         rapier::RapierPlant::set_state(self, state)
+    }
+    fn reset(&mut self, state: &[f64]) {
+        rapier::RapierPlant::reset(self, state)
     }
     fn state(&self, out: &mut [f64]) {
         rapier::RapierPlant::state(self, out)
@@ -346,7 +355,7 @@ impl Env {
     }
 
     fn start(&mut self, x0: &[f64]) {
-        self.dynamics.set_state(x0);
+        self.dynamics.reset(x0);
         self.dynamics.state(&mut self.state);
         self.t = 0;
         self.status = Status::Running;

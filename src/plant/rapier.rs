@@ -6,7 +6,7 @@
 //! coordinates with no constraint drift; actuators become forces and torques
 //! applied before every step.
 //!
-//! Three rapier defaults break parity with the plant's ODE, and are overridden
+//! Four rapier defaults break parity with the plant's ODE, and are overridden
 //! here at the root rather than compensated for downstream:
 //! 1. multibody joints get a default damping of 0.1 on every angular DOF — an
 //!    energy sink the real plant does not have. We set the damping from the
@@ -16,6 +16,14 @@
 //!    body poses is silently overwritten by the multibody on the next step.
 //! 3. `IntegrationParameters::dt` defaults to 1/60 s; a control step of
 //!    `plant.dt` with `plant.substeps` solver substeps is set explicitly.
+//! 4. every body's angular speed is clamped to π/4 per step (a CCD guard):
+//!    a ball of radius 5 cm rolling at 2 m/s already exceeds it at dt 0.02.
+//!    Dynamic bodies are built with `allow_fast_rotation`.
+//!
+//! Also: rapier keeps user torques across steps (`reset_forces` clears only
+//! forces), so `step` clears both; polylines are built one-sided (see
+//! [`shared_shape`]); `rest_on` bodies are set down on their surface at reset
+//! ([`RapierPlant::reset`]).
 //!
 //! Gravity also comes from the file (CartPole-v1 uses 9.8, not 9.81).
 
@@ -89,6 +97,10 @@ pub struct RapierPlant {
     /// DOFs are dropped), so an index taken at build time is stale.
     speed_limits: Vec<(MultibodyIndex, usize, f64)>,
     multibodies: Vec<MultibodyIndex>,
+    /// Shape of every body, in `[[bodies]]` order (for `rest_on` shape casts).
+    shapes: Vec<SharedShape>,
+    /// (body, surface) index pairs of `rest_on` bodies, set down at every reset.
+    rest_on: Vec<(usize, usize)>,
 }
 
 fn v2(a: [f64; 2]) -> Vector {
@@ -107,7 +119,18 @@ pub fn shared_shape(s: &ShapeSpec) -> SharedShape {
             radius,
         } => SharedShape::capsule_y(*half_height as f32, *radius as f32),
         ShapeSpec::Polyline { points } => {
-            SharedShape::polyline(points.iter().map(|p| v2(*p)).collect(), None)
+            // One-sided (parry's ORIENTED flag): a double-sided polyline gives
+            // a rolling ball a small collision at every vertex, even between
+            // collinear segments (measured: ~12% of its speed per vertex), so a
+            // car on a sampled terrain would brake itself. parry wants the
+            // outward side on the right of travel; the file lists it with the
+            // outward side on the left (a terrain left to right), so reverse.
+            let pts = points.iter().rev().map(|p| v2(*p)).collect();
+            SharedShape::new(rapier2d::parry::shape::Polyline::with_flags(
+                pts,
+                None,
+                rapier2d::parry::shape::PolylineFlags::ORIENTED,
+            ))
         }
     }
 }
@@ -124,8 +147,10 @@ impl RapierPlant {
         let mut bodies = RigidBodySet::new();
         let mut colliders = ColliderSet::new();
         let mut body_handles = Vec::new();
+        let mut shapes = Vec::new();
         for b in &f.bodies {
             let shape = shared_shape(&b.shape);
+            shapes.push(shape.clone());
             let builder = match b.kind {
                 BodyKind::Fixed => RigidBodyBuilder::fixed(),
                 BodyKind::Dynamic => {
@@ -154,6 +179,10 @@ impl RapierPlant {
                             inertia as f32,
                         ))
                         .can_sleep(false)
+                        // Root cause 4: rapier caps every body's angular speed
+                        // at π/4 per step (39 rad/s at dt 0.02), a CCD
+                        // safeguard that silently speed-limits rolling balls.
+                        .allow_fast_rotation(true)
                         .linear_damping(0.0)
                         .angular_damping(0.0)
                 }
@@ -313,6 +342,24 @@ impl RapierPlant {
                 ActuatorKind::BodyTorque { body: b } => Drive::Torque { body: body(b) },
             });
         }
+        let mut rest_on = Vec::new();
+        for (i, b) in f.bodies.iter().enumerate() {
+            if let Some(t) = &b.rest_on {
+                if multibody_joints.rigid_body_link(body_handles[i]).is_some() {
+                    anyhow::bail!(
+                        "{}: body `{}` has `rest_on` but is moved by a joint; only free bodies can be set down on a surface",
+                        spec.source,
+                        b.name.get_ref()
+                    );
+                }
+                let j = f
+                    .bodies
+                    .iter()
+                    .position(|x| x.name.get_ref() == t.get_ref())
+                    .expect("validated");
+                rest_on.push((i, j));
+            }
+        }
         let mut plant = RapierPlant {
             gravity: v2(f.plant.gravity),
             params,
@@ -332,6 +379,8 @@ impl RapierPlant {
             drives,
             speed_limits,
             multibodies,
+            shapes,
+            rest_on,
         };
         plant.sync_kinematics();
         Ok(plant)
@@ -343,7 +392,11 @@ impl RapierPlant {
                 .multibody_joints
                 .get_multibody_mut(*mb)
                 .expect("multibody");
-            m.forward_kinematics(&self.bodies, false);
+            // `true`: take the root's pose from its rigid body, as rapier's own
+            // step does. With `false` the root sits at the origin until the
+            // first step, so a plant whose fixed root is not at (0, 0) (the
+            // ball-beam's base) had its links misplaced right after a reset.
+            m.forward_kinematics(&self.bodies, true);
             m.update_rigid_bodies(&mut self.bodies, true);
         }
     }
@@ -400,6 +453,44 @@ impl RapierPlant {
             }
         }
         self.sync_kinematics();
+    }
+
+    /// Starts an episode from x_0: writes it with [`RapierPlant::set_state`],
+    /// then sets every `rest_on` body down on its surface. The body is lifted
+    /// against gravity clear of the surface's bounding box and its shape is
+    /// cast back along gravity onto the surface's shape; it is left touching it.
+    /// A body with nothing under it stays where the state put it.
+    pub fn reset(&mut self, state: &[f64]) {
+        self.set_state(state);
+        if self.rest_on.is_empty() {
+            return;
+        }
+        let down = self.gravity.normalize();
+        for &(b, t) in &self.rest_on {
+            let (hb, ht) = (self.body_handles[b], self.body_handles[t]);
+            let surface_pose = *self.bodies[ht].position();
+            let aabb = self.shapes[t].compute_aabb(&surface_pose);
+            let mut pose = *self.bodies[hb].position();
+            // Far enough up that the lifted body clears the surface entirely.
+            let lift = (pose.translation - aabb.center()).length()
+                + aabb.half_extents().length()
+                + self.shapes[b].compute_local_bounding_sphere().radius
+                + 1.0;
+            pose.translation -= down * lift;
+            let hit = rapier2d::parry::query::cast_shapes(
+                &pose,
+                down,
+                self.shapes[b].as_ref(),
+                &surface_pose,
+                Vector::ZERO,
+                self.shapes[t].as_ref(),
+                rapier2d::parry::query::ShapeCastOptions::with_max_time_of_impact(2.0 * lift),
+            );
+            if let Ok(Some(hit)) = hit {
+                pose.translation += down * hit.time_of_impact;
+                self.bodies[hb].set_position(pose, true);
+            }
+        }
     }
 
     /// Reads the state vector x.

@@ -81,7 +81,10 @@ pub enum ShapeSpec {
         /// Cap radius.
         radius: f64,
     },
-    /// Open polyline (terrain, rails), in body-frame coordinates.
+    /// Open polyline (terrain, rails), in body-frame coordinates. It is
+    /// one-sided: the free side is on the *left* of the direction of travel from
+    /// the first point to the last, so a terrain listed left to right is solid
+    /// below and open above (contacts always push towards the free side).
     Polyline {
         /// Vertices in order.
         points: Vec<[f64; 2]>,
@@ -135,6 +138,15 @@ pub struct BodySpec {
     /// Display colour `[r, g, b]` (0-255) for recordings.
     #[serde(default)]
     pub color: Option<[u8; 3]>,
+    /// Name of a body this one is set down on at every reset: after the start
+    /// state is written, the body is moved along gravity until its shape
+    /// touches that body's shape (a parry2d shape cast from above). So a start
+    /// state need not know the height of the surface under it (a car on a
+    /// terrain, a ball on a tilted beam): its position along gravity comes from
+    /// the contact. Only for free bodies (not moved by joints); both bodies need
+    /// `contact = true`. Not applied when process noise rewrites the state.
+    #[serde(default)]
+    pub rest_on: Option<Spanned<String>>,
 }
 
 fn default_body_kind() -> BodyKind {
@@ -603,6 +615,37 @@ impl PlantSpec {
                 return Err(self.err(
                     b.name.span(),
                     format!("shape of body `{}`: {m}", b.name.get_ref()),
+                ));
+            }
+        }
+        for b in &f.bodies {
+            let Some(t) = &b.rest_on else { continue };
+            let bn = b.name.get_ref();
+            let Some(tb) = f.bodies.iter().find(|x| x.name.get_ref() == t.get_ref()) else {
+                return Err(self.err(
+                    t.span(),
+                    format!(
+                        "field `rest_on` of body `{bn}` refers to body `{}`, which is not declared",
+                        t.get_ref()
+                    ),
+                ));
+            };
+            if t.get_ref() == bn {
+                return Err(self.err(t.span(), format!("body `{bn}` cannot rest on itself")));
+            }
+            if b.kind != BodyKind::Dynamic || !b.contact || !tb.contact {
+                return Err(self.err(
+                    t.span(),
+                    format!(
+                        "field `rest_on` of body `{bn}`: the body must be dynamic and both `{bn}` and `{}` need `contact = true`",
+                        t.get_ref()
+                    ),
+                ));
+            }
+            if f.plant.gravity[0].hypot(f.plant.gravity[1]) == 0.0 {
+                return Err(self.err(
+                    t.span(),
+                    format!("field `rest_on` of body `{bn}` needs a non-zero `plant.gravity` (it sets the body down along gravity)"),
                 ));
             }
         }

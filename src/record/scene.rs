@@ -11,13 +11,13 @@
 //! carries a static mirror transform (scale y by −1) so every child is logged
 //! in world coordinates with y up, as in the plant file.
 
-use rerun::RecordingStream;
 use rerun::archetypes::{Boxes2D, LineStrips2D, Points2D, Transform3D};
 use rerun::components::{Color, DrawOrder, Radius};
 use rerun::datatypes::{Angle, RotationAxisAngle};
+use rerun::{AsComponents, RecordingStream};
 
 use crate::plant::PlantSpec;
-use crate::plant::spec::{BodyKind, ShapeSpec};
+use crate::plant::spec::{BodyKind, JointKind, ShapeSpec};
 
 use super::path;
 
@@ -56,6 +56,15 @@ pub(super) struct JointDraw {
     pub child: usize,
     pub anchor_parent: [f64; 2],
     pub anchor_child: [f64; 2],
+    pub prismatic: bool,
+}
+
+impl JointDraw {
+    /// Whether the joint gets a parent-to-child line: only when its anchors
+    /// can separate (a slider); a hinge's anchors coincide, so it is a dot.
+    pub fn has_line(&self) -> bool {
+        self.prismatic
+    }
 }
 
 /// The drawable description of a plant.
@@ -164,6 +173,7 @@ impl Scene {
                     child: index(j.child.get_ref())?,
                     anchor_parent: j.anchor_parent,
                     anchor_child: j.anchor_child,
+                    prismatic: j.kind == JointKind::Prismatic,
                 })
             })
             .collect();
@@ -208,82 +218,79 @@ impl Scene {
 
     /// Logs everything that never changes: the y-up mirror, every shape in its
     /// body frame, the poses of fixed bodies and the joint markers' style.
+    /// Each entity gets one call, hence one chunk: files stay small.
     pub fn log_static(&self, rec: &RecordingStream) -> anyhow::Result<()> {
         rec.log_static("plant", &Transform3D::from_scale([1.0, -1.0, 1.0]))?;
         for (i, body) in self.bodies.iter().enumerate() {
-            let p = path(&["plant", &body.name]);
-            let order = 10.0 + 3.0 * i as f32;
-            self.log_shape(rec, &p, body, order)?;
+            let mut parts = self.shape(body, 10.0 + 3.0 * i as f32);
             if body.fixed {
-                rec.log_static(p, &pose_transform(body.fixed_pose))?;
+                parts.push(Box::new(pose_transform(body.fixed_pose)));
             }
+            rec.log_static(path(&["plant", &body.name]), &parts)?;
         }
         let dot = (0.008 * self.scale) as f32;
         let line = (0.0025 * self.scale) as f32;
         for j in &self.joints {
-            let p = path(&["plant", "joints", &j.name]);
-            rec.log_static(
-                p.clone(),
-                &Points2D::update_fields()
+            let mut parts: Vec<Box<dyn AsComponents>> = vec![Box::new(
+                Points2D::update_fields()
                     .with_colors([rgb(JOINT_COLOR)])
                     .with_radii([Radius::new_scene_units(dot)])
                     .with_draw_order(DrawOrder::from(100.0_f32)),
-            )?;
-            rec.log_static(
-                p,
-                &LineStrips2D::update_fields()
-                    .with_colors([rgb([170, 170, 170])])
-                    .with_radii([Radius::new_scene_units(line)])
-                    .with_draw_order(DrawOrder::from(99.0_f32)),
-            )?;
+            )];
+            if j.has_line() {
+                parts.push(Box::new(
+                    LineStrips2D::update_fields()
+                        .with_colors([rgb([170, 170, 170])])
+                        .with_radii([Radius::new_scene_units(line)])
+                        .with_draw_order(DrawOrder::from(99.0_f32)),
+                ));
+            }
+            rec.log_static(path(&["plant", "joints", &j.name]), &parts)?;
         }
         Ok(())
     }
 
-    fn log_shape(
-        &self,
-        rec: &RecordingStream,
-        p: &rerun::EntityPath,
-        body: &BodyDraw,
-        order: f32,
-    ) -> anyhow::Result<()> {
+    /// The archetypes that draw `body` in its own frame.
+    fn shape(&self, body: &BodyDraw, order: f32) -> Vec<Box<dyn AsComponents>> {
         let c = body.color;
         match &body.shape {
             ShapeSpec::Cuboid { half_extents: h } => {
-                // Rerun's 2D boxes are outlines; fill the box with overlapping
-                // thick strokes along its long axis, then draw a darker outline.
+                // Rerun's 2D boxes are outlines: fill the box with strokes along
+                // its long axis (each overlapping the next by half), then draw a
+                // darker outline.
                 let (hx, hy) = (h[0], h[1]);
                 let short = hx.min(hy);
                 let r = short / 4.0;
-                let n = ((short - r) / r).ceil().max(0.0) as usize + 1;
-                let mut strips = Vec::with_capacity(n);
-                for i in 0..n {
-                    let u = if n == 1 {
-                        0.0
-                    } else {
-                        -short + r + i as f64 * (2.0 * short - 2.0 * r) / (n - 1) as f64
-                    };
-                    let seg = if hx >= hy {
-                        [[-hx + r, u], [hx - r, u]]
-                    } else {
-                        [[u, -hy + r], [u, hy - r]]
-                    };
-                    strips.push(seg.map(|q| [q[0] as f32, q[1] as f32]).to_vec());
-                }
-                rec.log_static(
-                    p.clone(),
-                    &LineStrips2D::new(strips)
-                        .with_colors([rgb(c)])
-                        .with_radii([Radius::new_scene_units(r as f32)])
-                        .with_draw_order(DrawOrder::from(order)),
-                )?;
-                rec.log_static(
-                    p.clone(),
-                    &Boxes2D::from_half_sizes([(hx as f32, hy as f32)])
-                        .with_colors([rgb(darker(c))])
-                        .with_radii([Radius::new_scene_units((short / 10.0) as f32)])
-                        .with_draw_order(DrawOrder::from(order + 1.0)),
-                )?;
+                let n = (2.0 * (short - r) / r).ceil().max(0.0) as usize + 1;
+                let strips: Vec<Vec<[f32; 2]>> = (0..n)
+                    .map(|i| {
+                        let u = if n == 1 {
+                            0.0
+                        } else {
+                            -short + r + i as f64 * (2.0 * short - 2.0 * r) / (n - 1) as f64
+                        };
+                        let seg = if hx >= hy {
+                            [[-hx + r, u], [hx - r, u]]
+                        } else {
+                            [[u, -hy + r], [u, hy - r]]
+                        };
+                        seg.map(|q| [q[0] as f32, q[1] as f32]).to_vec()
+                    })
+                    .collect();
+                vec![
+                    Box::new(
+                        LineStrips2D::new(strips)
+                            .with_colors([rgb(c)])
+                            .with_radii([Radius::new_scene_units(r as f32)])
+                            .with_draw_order(DrawOrder::from(order)),
+                    ),
+                    Box::new(
+                        Boxes2D::from_half_sizes([(hx as f32, hy as f32)])
+                            .with_colors([rgb(darker(c))])
+                            .with_radii([Radius::new_scene_units((short / 10.0) as f32)])
+                            .with_draw_order(DrawOrder::from(order + 1.0)),
+                    ),
+                ]
             }
             ShapeSpec::Capsule {
                 half_height,
@@ -291,45 +298,42 @@ impl Scene {
             } => {
                 // A stroke with round caps is exactly a capsule.
                 let (hh, r) = (*half_height as f32, *radius as f32);
-                rec.log_static(
-                    p.clone(),
-                    &LineStrips2D::new([vec![[0.0, -hh], [0.0, hh]]])
+                vec![Box::new(
+                    LineStrips2D::new([vec![[0.0, -hh], [0.0, hh]]])
                         .with_colors([rgb(c)])
                         .with_radii([Radius::new_scene_units(r)])
                         .with_draw_order(DrawOrder::from(order)),
-                )?;
+                )]
             }
             ShapeSpec::Ball { radius } => {
                 let r = *radius as f32;
-                rec.log_static(
-                    p.clone(),
-                    &Points2D::new([[0.0, 0.0]])
-                        .with_colors([rgb(c)])
-                        .with_radii([Radius::new_scene_units(r)])
-                        .with_draw_order(DrawOrder::from(order)),
-                )?;
-                // A spoke, so rotation is visible.
-                rec.log_static(
-                    p.clone(),
-                    &LineStrips2D::new([vec![[0.0, 0.0], [0.85 * r, 0.0]]])
-                        .with_colors([rgb(darker(c))])
-                        .with_radii([Radius::new_scene_units(r / 8.0)])
-                        .with_draw_order(DrawOrder::from(order + 1.0)),
-                )?;
+                vec![
+                    Box::new(
+                        Points2D::new([[0.0, 0.0]])
+                            .with_colors([rgb(c)])
+                            .with_radii([Radius::new_scene_units(r)])
+                            .with_draw_order(DrawOrder::from(order)),
+                    ),
+                    // A spoke, so rotation is visible.
+                    Box::new(
+                        LineStrips2D::new([vec![[0.0, 0.0], [0.85 * r, 0.0]]])
+                            .with_colors([rgb(darker(c))])
+                            .with_radii([Radius::new_scene_units(r / 8.0)])
+                            .with_draw_order(DrawOrder::from(order + 1.0)),
+                    ),
+                ]
             }
             ShapeSpec::Polyline { points } => {
                 let pts: Vec<[f32; 2]> =
                     points.iter().map(|q| [q[0] as f32, q[1] as f32]).collect();
-                rec.log_static(
-                    p.clone(),
-                    &LineStrips2D::new([pts])
+                vec![Box::new(
+                    LineStrips2D::new([pts])
                         .with_colors([rgb(c)])
                         .with_radii([Radius::new_scene_units((0.004 * self.scale) as f32)])
                         .with_draw_order(DrawOrder::from(order)),
-                )?;
+                )]
             }
         }
-        Ok(())
     }
 }
 

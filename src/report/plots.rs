@@ -285,15 +285,16 @@ fn draw_legend<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     keys: &[Key],
 ) -> anyhow::Result<()> {
-    let text = (FONT, 19).into_font();
-    let head = (FONT, 20).into_font().style(FontStyle::Bold);
+    let text = TextStyle::from((FONT, 19).into_font()).pos(Pos::new(HPos::Left, VPos::Center));
+    let head = TextStyle::from((FONT, 20).into_font().style(FontStyle::Bold))
+        .pos(Pos::new(HPos::Left, VPos::Center));
     let mut y = 90;
     let x0 = 14;
     for k in keys {
-        let label_pos = (x0 + 48, y - 11);
+        let label_pos = (x0 + 48, y);
         match k {
             Key::Heading(t) => {
-                area.draw(&Text::new(t.clone(), (x0, y - 11), head.clone()))
+                area.draw(&Text::new(t.clone(), (x0, y), head.clone()))
                     .map_err(pe)?;
                 y += 34;
                 continue;
@@ -357,6 +358,16 @@ fn draw_legend<DB: DrawingBackend>(
         y += 32;
     }
     Ok(())
+}
+
+/// A vertical ±1 std whisker with caps of half-width `cap` (data units);
+/// plotters' ErrorBar also draws a mean marker, unwanted on a bar.
+fn whisker(x: f64, lo: f64, hi: f64, cap: f64, style: ShapeStyle) -> [PathElement<(f64, f64)>; 3] {
+    [
+        PathElement::new(vec![(x, lo), (x, hi)], style),
+        PathElement::new(vec![(x - cap, lo), (x + cap, lo)], style),
+        PathElement::new(vec![(x - cap, hi), (x + cap, hi)], style),
+    ]
 }
 
 fn plant_title(plant: &PlantResults) -> String {
@@ -425,7 +436,7 @@ impl Ctx<'_> {
             .label_style((FONT, 18))
             .x_label_formatter(&|x| format!("{x:.0}"))
             .y_label_formatter(&|y| format!("{y:.0}"))
-            .light_line_style(RGBColor(235, 235, 235))
+            .light_line_style(TRANSPARENT)
             .bold_line_style(RGBColor(215, 215, 215))
             .draw()
             .map_err(pe)?;
@@ -557,7 +568,7 @@ impl Ctx<'_> {
             .label_style((FONT, 18))
             .x_label_formatter(&|x| format!("{x:.2}"))
             .y_label_formatter(&|y| format!("{y:.0}"))
-            .light_line_style(RGBColor(235, 235, 235))
+            .light_line_style(TRANSPARENT)
             .bold_line_style(RGBColor(215, 215, 215))
             .draw()
             .map_err(pe)?;
@@ -592,7 +603,7 @@ impl Ctx<'_> {
             ));
         }
         if !paper_lines.is_empty() {
-            keys.push(Key::Heading("paper, Table II".into()));
+            keys.push(Key::Heading("paper, Table II (mean)".into()));
         }
         for (label, col, v) in &paper_lines {
             chart
@@ -618,6 +629,7 @@ impl Ctx<'_> {
     fn efficiency<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> anyhow::Result<()> {
         let (main, legend) = root.split_horizontally(SIZE.0 - LEGEND_W);
         let main = main
+            .margin(12, 0, 0, 0)
             .titled(
                 &format!("{}: model size and training cost", plant_title(self.plant)),
                 (FONT, 28),
@@ -675,7 +687,7 @@ impl Ctx<'_> {
             .y_label_formatter(&|y| super::tables::fmt_thousands(*y))
             .axis_desc_style((FONT, 22))
             .label_style((FONT, 18))
-            .light_line_style(RGBColor(240, 240, 240))
+            .light_line_style(TRANSPARENT)
             .bold_line_style(RGBColor(215, 215, 215))
             .draw()
             .map_err(pe)?;
@@ -758,7 +770,7 @@ impl Ctx<'_> {
             .y_label_formatter(&|y| format!("{y:.1}"))
             .axis_desc_style((FONT, 22))
             .label_style((FONT, 18))
-            .light_line_style(RGBColor(240, 240, 240))
+            .light_line_style(TRANSPARENT)
             .bold_line_style(RGBColor(215, 215, 215))
             .draw()
             .map_err(pe)?;
@@ -774,14 +786,7 @@ impl Ctx<'_> {
                         )))
                         .map_err(pe)?;
                     chart
-                        .draw_series(std::iter::once(ErrorBar::new_vertical(
-                            x,
-                            m - sd,
-                            *m,
-                            m + sd,
-                            BLACK.stroke_width(2),
-                            16,
-                        )))
+                        .draw_series(whisker(x, m - sd, m + sd, 0.08, BLACK.stroke_width(2)))
                         .map_err(pe)?;
                     chart
                         .draw_series(std::iter::once(Text::new(

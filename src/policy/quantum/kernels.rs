@@ -77,16 +77,21 @@ pub(crate) fn diag_expectation(state: &[C64], diag: &[f64]) -> f64 {
 #[inline(always)]
 pub(crate) fn pauli_overlaps(phi: &[C64], lambda: &[C64], q: usize) -> [f64; 3] {
     let stride = 1usize << q;
+    // Two interleaved accumulator sets (even and odd pairs) break the add
+    // dependency chains and let the two halves share one SIMD register; the
+    // summation order is fixed in the source, so results do not depend on the CPU.
     // s = Σ conj(y0)·x1, t = Σ conj(y1)·x0, z = Σ Im(conj(y0)x0) − Im(conj(y1)x1).
-    let (mut s, mut t, mut z) = (C64::ZERO, C64::ZERO, 0.0);
-    let mut acc = |x0: C64, x1: C64, y0: C64, y1: C64| {
-        s += y0.conj_mul(x1);
-        t += y1.conj_mul(x0);
-        z += (y0.re * x0.im - y0.im * x0.re) - (y1.re * x1.im - y1.im * x1.re);
-    };
+    let mut acc = [Overlap::default(); 2];
     if stride == 1 {
-        for (p, l) in phi.chunks_exact(2).zip(lambda.chunks_exact(2)) {
-            acc(p[0], p[1], l[0], l[1]);
+        let (pc, pr) = (phi.chunks_exact(4), phi.chunks_exact(4).remainder());
+        let lc = lambda.chunks_exact(4);
+        let lr = lambda.chunks_exact(4).remainder();
+        for (p, l) in pc.zip(lc) {
+            acc[0].add(p[0], p[1], l[0], l[1]);
+            acc[1].add(p[2], p[3], l[2], l[3]);
+        }
+        if let ([x0, x1], [y0, y1]) = (pr, lr) {
+            acc[0].add(*x0, *x1, *y0, *y1);
         }
     } else {
         for (pb, lb) in phi
@@ -95,11 +100,35 @@ pub(crate) fn pauli_overlaps(phi: &[C64], lambda: &[C64], q: usize) -> [f64; 3] 
         {
             let (p0, p1) = pb.split_at(stride);
             let (l0, l1) = lb.split_at(stride);
-            for (((x0, x1), y0), y1) in p0.iter().zip(p1).zip(l0).zip(l1) {
-                acc(*x0, *x1, *y0, *y1);
+            let pairs = p0.chunks_exact(2).zip(p1.chunks_exact(2));
+            for ((x0, x1), (y0, y1)) in pairs.zip(l0.chunks_exact(2).zip(l1.chunks_exact(2))) {
+                acc[0].add(x0[0], x1[0], y0[0], y1[0]);
+                acc[1].add(x0[1], x1[1], y0[1], y1[1]);
             }
         }
     }
+    let (s, t, z) = (
+        acc[0].s + acc[1].s,
+        acc[0].t + acc[1].t,
+        acc[0].z + acc[1].z,
+    );
     // X = |0⟩⟨1| + |1⟩⟨0|, Y = −i|0⟩⟨1| + i|1⟩⟨0|, Z = |0⟩⟨0| − |1⟩⟨1|.
     [s.im + t.im, t.re - s.re, z]
+}
+
+/// Partial sums of [`pauli_overlaps`].
+#[derive(Clone, Copy, Default)]
+struct Overlap {
+    s: C64,
+    t: C64,
+    z: f64,
+}
+
+impl Overlap {
+    #[inline(always)]
+    fn add(&mut self, x0: C64, x1: C64, y0: C64, y1: C64) {
+        self.s += y0.conj_mul(x1);
+        self.t += y1.conj_mul(x0);
+        self.z += (y0.re * x0.im - y0.im * x0.re) - (y1.re * x1.im - y1.im * x1.re);
+    }
 }
