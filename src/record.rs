@@ -191,7 +191,7 @@ pub fn record_eval_episodes(
             greedy,
             Some(&mut hook),
         )?;
-        rec.end_episode(res.terminated, res.truncated)?;
+        rec.end_episode(res.terminated, res.truncated);
     }
     rec.save(path)
 }

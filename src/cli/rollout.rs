@@ -125,7 +125,7 @@ pub fn run(a: RolloutArgs) -> anyhow::Result<()> {
             },
         )?;
         if let Some(rec) = recorder.as_mut() {
-            rec.end_episode(r.terminated, r.truncated)?;
+            rec.end_episode(r.terminated, r.truncated);
         }
         results.push(r);
     }

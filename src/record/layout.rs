@@ -1,22 +1,25 @@
 //! The blueprint sent inside every recording, so the viewer opens on a
 //! sensible layout: the plant large on top, the time series in a grid below.
 //!
-//! Rerun's Rust blueprint API cannot yet set a 2D view's visual bounds (its
-//! docs carry a TODO for it), and without them the viewer fits the view to the
-//! first frame and cuts the plant off as soon as it moves. So the blueprint is
-//! built with the API, captured as messages, and the `VisualBounds2D` property
-//! of the plant view is appended to the same blueprint store before the
-//! activation command.
+//! Rerun's Rust blueprint API cannot yet set view properties such as a 2D
+//! view's visual bounds (its docs carry a TODO for it), and without them the
+//! viewer fits the view to the first frame and cuts the plant off as soon as it
+//! moves. So the blueprint is built with the API, captured as messages, and the
+//! properties are appended to the same blueprint store, at the paths the Python
+//! SDK uses (`view/<id>/<Archetype>`), before the activation command.
 
-use rerun::blueprint::components::PanelState;
+use rerun::blueprint::components::{PanelState, TextLogColumn};
+use rerun::blueprint::datatypes::{TextLogColumn as Column, TextLogColumnKind};
 use rerun::blueprint::{
     Blueprint, BlueprintActivation, BlueprintPanel, ContainerLike, Grid, Horizontal,
     SelectionPanel, Spatial2DView, TextLogView, TimePanel, TimeSeriesView, Vertical,
 };
-use rerun::external::re_sdk_types::blueprint::archetypes::VisualBounds2D;
-use rerun::external::re_sdk_types::datatypes::Range2D;
+use rerun::datatypes::{Range2D, TimeInt, TimeRange, TimeRangeBoundary};
+use rerun::external::re_sdk_types::blueprint::archetypes::{
+    TextLogColumns, TimeAxis, VisualBounds2D,
+};
 use rerun::log::LogMsg;
-use rerun::{EntityPath, RecordingStreamBuilder, StoreKind};
+use rerun::{AsComponents, EntityPath, RecordingStreamBuilder, StoreKind};
 
 use super::scene::Bounds;
 
@@ -35,53 +38,112 @@ pub(super) struct Layout {
     pub has_readout: bool,
     /// World-space region the plant view must show (y up).
     pub bounds: Bounds,
+    /// Control period: playback runs at 1/dt frames per second, i.e. in real time.
+    pub dt: f64,
 }
 
-fn series(title: &str, origin: &str) -> ContainerLike {
-    TimeSeriesView::new(title).with_origin(origin).into()
+/// View properties to append: (view path, property name, value).
+type Props = Vec<(EntityPath, &'static str, Box<dyn AsComponents>)>;
+
+/// Converts a view into a layout item and returns the path its properties live under.
+fn item(view: impl Into<ContainerLike>) -> (ContainerLike, EntityPath) {
+    let c = view.into();
+    let p = match &c {
+        ContainerLike::View(v) => v.blueprint_path(),
+        _ => unreachable!("views convert to ContainerLike::View"),
+    };
+    (c, p)
+}
+
+/// A per-step series view. In a training recording the recorded episodes sit
+/// far apart on `step`, so these views show a window around the time cursor.
+fn step_series(
+    props: &mut Props,
+    training: bool,
+    view: TimeSeriesView,
+) -> ContainerLike {
+    let (c, p) = item(view);
+    if training {
+        props.push((
+            p,
+            "TimeAxis",
+            Box::new(TimeAxis::new().with_view_range(TimeRange {
+                start: TimeRangeBoundary::CursorRelative(TimeInt(-300)),
+                end: TimeRangeBoundary::CursorRelative(TimeInt(300)),
+            })),
+        ));
+    }
+    c
 }
 
 /// The blueprint messages for `layout`, to be written before the recording data.
 pub(super) fn messages(app_id: &'static str, layout: &Layout) -> anyhow::Result<Vec<LogMsg>> {
-    let plant: ContainerLike = Spatial2DView::new("plant")
-        .with_origin("/")
-        .with_contents(["/plant/**"])
-        .into();
-    let plant_view = match &plant {
-        ContainerLike::View(v) => v.blueprint_path(),
-        _ => unreachable!("a Spatial2DView converts to ContainerLike::View"),
-    };
+    let mut props: Props = Vec::new();
+    let t = layout.training;
+    let (plant, plant_view) = item(
+        Spatial2DView::new("plant")
+            .with_origin("/")
+            .with_contents(["/plant/**"]),
+    );
+    // The plant entity mirrors y, so the view's y range is the negated world range.
+    let b = layout.bounds;
+    props.push((
+        plant_view,
+        "VisualBounds2D",
+        Box::new(VisualBounds2D::new(Range2D {
+            x_range: [b.min[0], b.max[0]].into(),
+            y_range: [-b.max[1], -b.min[1]].into(),
+        })),
+    ));
 
-    let mut grid: Vec<ContainerLike> = layout
-        .states
-        .iter()
-        .map(|(title, p)| series(title, &p.to_string()))
-        .collect();
-    if layout.has_obs {
-        grid.push(series("other observations", "/obs"));
+    let series = |title: &str, origin: &str| TimeSeriesView::new(title).with_origin(origin);
+    let mut grid: Vec<ContainerLike> = Vec::new();
+    for (title, p) in &layout.states {
+        grid.push(step_series(&mut props, t, series(title, &p.to_string())));
     }
-    grid.push(if layout.has_probs {
-        TimeSeriesView::new("action, π(a|s)")
-            .with_contents(["/action", "/action_prob/**"])
-            .into()
+    if layout.has_obs {
+        grid.push(step_series(&mut props, t, series("other observations", "/obs")));
+    }
+    let action = if layout.has_probs {
+        TimeSeriesView::new("action, π(a|s)").with_contents(["/action", "/action_prob/**"])
     } else {
         series("action", "/action")
-    });
-    grid.push(series("reward", "/reward"));
-    grid.push(series("return (cumulative)", "/return"));
+    };
+    grid.push(step_series(&mut props, t, action));
+    grid.push(step_series(&mut props, t, series("reward", "/reward")));
+    grid.push(step_series(
+        &mut props,
+        t,
+        series("return (cumulative)", "/return"),
+    ));
     if layout.has_readout {
-        grid.push(series("VQC readout ⟨O⟩", "/readout"));
+        grid.push(step_series(&mut props, t, series("VQC readout", "/readout")));
     }
-    let log: ContainerLike = TextLogView::new("episodes").with_origin("/log").into();
+    let (log, log_view) = item(TextLogView::new("episodes").with_origin("/log"));
+    let column = |kind, visible: bool| {
+        TextLogColumn(Column {
+            visible: visible.into(),
+            kind,
+        })
+    };
+    props.push((
+        log_view,
+        "TextLogColumns",
+        Box::new(TextLogColumns::new().with_text_log_columns([
+            column(TextLogColumnKind::EntityPath, false),
+            column(TextLogColumnKind::LogLevel, false),
+            column(TextLogColumnKind::Body, true),
+        ])),
+    ));
 
-    let root: ContainerLike = if layout.training {
+    let root: ContainerLike = if t {
         let curves = Grid::new([
             TimeSeriesView::new("return per episode, MA(10)")
                 .with_contents(["/train/return", "/train/return_ma10"])
                 .into(),
-            series("loss", "/train/loss"),
-            series("gradient norm (before clipping)", "/train/grad_norm"),
-            series("learning rate", "/train/lr"),
+            series("loss", "/train/loss").into(),
+            series("gradient norm (before clipping)", "/train/grad_norm").into(),
+            series("learning rate", "/train/lr").into(),
         ])
         .with_grid_columns(2);
         grid.push(log);
@@ -96,7 +158,7 @@ pub(super) fn messages(app_id: &'static str, layout: &Layout) -> anyhow::Result<
     } else {
         Vertical::new([
             Horizontal::new([plant, log])
-                .with_column_shares([4.0, 1.0])
+                .with_column_shares([3.0, 1.0])
                 .into(),
             Grid::new(grid).with_grid_columns(4).into(),
         ])
@@ -109,6 +171,7 @@ pub(super) fn messages(app_id: &'static str, layout: &Layout) -> anyhow::Result<
         .with_time_panel(
             TimePanel::new()
                 .with_timeline("step")
+                .with_fps(1.0 / layout.dt)
                 .with_state(PanelState::Collapsed),
         );
 
@@ -137,20 +200,16 @@ pub(super) fn messages(app_id: &'static str, layout: &Layout) -> anyhow::Result<
         anyhow::bail!("the Rerun blueprint API produced no activation command");
     };
 
-    // Append the plant view's visual bounds to the same blueprint store.
+    // Append the view properties to the same blueprint store.
     let (extra, storage) = RecordingStreamBuilder::from_store_id(activation.store_id())
         .send_properties(false)
         .memory()?;
+    extra.set_log_time_enabled(false);
+    extra.set_log_tick_enabled(false);
     extra.set_time_sequence("blueprint", 0);
-    // The plant entity mirrors y, so the view's y range is the negated world range.
-    let b = layout.bounds;
-    extra.log(
-        format!("{plant_view}/VisualBounds2D"),
-        &VisualBounds2D::new(Range2D {
-            x_range: [b.min[0], b.max[0]].into(),
-            y_range: [-b.max[1], -b.min[1]].into(),
-        }),
-    )?;
+    for (view, name, value) in &props {
+        extra.log(format!("{view}/{name}"), value.as_ref())?;
+    }
     body.extend(
         storage
             .take()

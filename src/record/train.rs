@@ -5,10 +5,11 @@ use std::path::Path;
 use std::sync::Arc;
 
 use rerun::archetypes::{Scalars, SeriesLines};
-use rerun::components::{AggregationPolicy, Color};
+use rerun::components::Color;
 use rerun::log::TimeColumn;
 
-use super::{EpisodeStart, Frames, RecordMeta, Recorder, path};
+use super::recorder::Frames;
+use super::{EpisodeStart, RecordMeta, Recorder, path};
 use crate::plant::{Backend, Env, PlantSpec};
 use crate::train::{EpisodeLog, Observer};
 
@@ -56,7 +57,6 @@ pub struct TrainRecorder {
     frames_before: i64,
     returns: Vec<f64>,
     rows: Vec<Row>,
-    error: Option<anyhow::Error>,
 }
 
 impl TrainRecorder {
@@ -91,7 +91,6 @@ impl TrainRecorder {
             frames_before: 0,
             returns: Vec::new(),
             rows: Vec::new(),
-            error: None,
         })
     }
 
@@ -110,7 +109,7 @@ impl TrainRecorder {
             ("return", "return", [150, 150, 150], |r| r.ret),
             ("return_ma10", "MA(10)", [90, 200, 255], |r| r.ma10),
             ("loss", "loss", [230, 150, 80], |r| r.loss),
-            ("grad_norm", "‖∇L‖", [200, 120, 200], |r| r.grad_norm),
+            ("grad_norm", "grad norm", [200, 120, 200], |r| r.grad_norm),
             ("lr", "lr", [120, 200, 120], |r| r.lr),
         ];
         for (name, label, c, get) in series {
@@ -119,8 +118,7 @@ impl TrainRecorder {
                 p.clone(),
                 &SeriesLines::new()
                     .with_names([label])
-                    .with_colors([Color::from_rgb(c[0], c[1], c[2])])
-                    .with_aggregation_policy(AggregationPolicy::Off),
+                    .with_colors([Color::from_rgb(c[0], c[1], c[2])]),
             )?;
             rec.send_columns(
                 p,
@@ -139,10 +137,7 @@ impl TrainRecorder {
     }
 
     /// Encodes the recording as `.rrd` bytes.
-    pub fn finish(mut self) -> anyhow::Result<Vec<u8>> {
-        if let Some(e) = self.error.take() {
-            return Err(e);
-        }
+    pub fn finish(self) -> anyhow::Result<Vec<u8>> {
         self.learning_curve()?;
         self.rec.finish()
     }
@@ -180,21 +175,21 @@ impl Observer for TrainRecorder {
         if let Some(f) = self.rec.take_current() {
             self.pending.push(f);
         }
+        // Every training episode takes its frames plus one gap value on `step`,
+        // recorded or not, exactly as an episode recording lays them out.
         let base = self.frames_before;
-        self.frames_before += row.length as i64 + 1;
+        self.frames_before += row.length as i64 + 2;
         if let Some(k) = self.pending.iter().position(|f| f.index() == row.episode) {
             let f = self.pending.remove(k);
             debug_assert_eq!(f.len(), row.length + 1);
             let truncated = row.length >= self.horizon;
-            if let Err(err) = self.rec.send_frames(&f, base, !truncated, truncated) {
-                self.error.get_or_insert(err);
-            }
+            self.rec.queue(&f, base, !truncated, truncated);
         }
         self.returns.push(row.ret);
         let k = self.returns.len().saturating_sub(10);
         let ma10 = self.returns[k..].iter().sum::<f64>() / (self.returns.len() - k) as f64;
         self.rows.push(Row {
-            step: self.frames_before - 1,
+            step: base + row.length as i64,
             episode: row.episode as i64,
             ret: row.ret,
             ma10,
