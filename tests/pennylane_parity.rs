@@ -42,15 +42,19 @@ fn load() -> Fixture {
     serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
-fn assert_close(what: &str, got: &[f64], want: &[f64]) {
+/// Asserts elementwise agreement to [`TOL`]; returns the largest difference.
+fn assert_close(what: &str, got: &[f64], want: &[f64]) -> f64 {
     assert_eq!(got.len(), want.len(), "{what}: length");
+    let mut worst = 0.0f64;
     for (i, (g, w)) in got.iter().zip(want).enumerate() {
+        let diff = (g - w).abs();
         assert!(
-            (g - w).abs() < TOL,
-            "{what}[{i}]: ours {g}, PennyLane {w} (diff {:.1e})",
-            (g - w).abs()
+            diff < TOL,
+            "{what}[{i}]: ours {g}, PennyLane {w} (diff {diff:.1e})"
         );
+        worst = worst.max(diff);
     }
+    worst
 }
 
 #[test]
@@ -58,6 +62,7 @@ fn matches_pennylane_default_qubit() {
     let fixture = load();
     assert!(!fixture.cases.is_empty(), "fixture has no cases");
     let mut checked_paper = false;
+    let (mut worst_ev, mut worst_jac) = (0.0f64, 0.0f64);
     for case in &fixture.cases {
         let (d, l) = (case.qubits, case.layers);
         let n_enc = if case.reupload { l } else { 1 };
@@ -79,7 +84,11 @@ fn matches_pennylane_default_qubit() {
         want_ev.push(case.expval_zall);
         let mut ev = vec![0.0; k];
         circuit.expectations(&angles, &theta, &mut ev);
-        assert_close(&format!("{}: expectations", case.name), &ev, &want_ev);
+        worst_ev = worst_ev.max(assert_close(
+            &format!("{}: expectations", case.name),
+            &ev,
+            &want_ev,
+        ));
 
         for method in [GradMethod::Adjoint, GradMethod::ParameterShift] {
             for (o, obs) in observables.iter().enumerate() {
@@ -91,29 +100,34 @@ fn matches_pennylane_default_qubit() {
                 circuit.gradient(
                     &angles, &theta, &weights, method, &mut ev2, &mut gt, &mut ga,
                 );
-                assert_close(
+                worst_ev = worst_ev.max(assert_close(
                     &format!("{} {method}: expectations", case.name),
                     &ev2,
                     &want_ev,
-                );
+                ));
                 let (want_t, want_a) = match obs {
                     Observable::Z(i) => (&case.jac_z_theta[*i], &case.jac_z_angles[*i]),
                     Observable::ZAll => (&case.jac_zall_theta, &case.jac_zall_angles),
                 };
-                assert_close(
+                let dt = assert_close(
                     &format!("{} {method}: d<{obs:?}>/dtheta", case.name),
                     &gt,
                     want_t,
                 );
-                assert_close(
+                let da = assert_close(
                     &format!("{} {method}: d<{obs:?}>/dangles", case.name),
                     &ga,
                     want_a,
                 );
+                worst_jac = worst_jac.max(dt).max(da);
             }
         }
         checked_paper |= d == 4 && l == 3 && !case.reupload;
     }
+    eprintln!(
+        "{} cases; worst |ours − PennyLane|: expectations {worst_ev:.1e}, Jacobians {worst_jac:.1e}",
+        fixture.cases.len()
+    );
     assert!(
         checked_paper,
         "the fixture must include the paper's circuit (4 qubits, 3 layers)"

@@ -179,9 +179,10 @@ impl Vqc {
         let mut v = Self::build(obs_dim, num_actions, s_max, cfg)?;
         ensure!(
             params.len() == v.params.len(),
-            "VQC ({obs_dim} qubits, {} layers, readout {}, input scaling {}) has {} parameters, got {}",
+            "VQC ({obs_dim} qubits, {} layers, readout {}, reupload {}, input scaling {}) has {} parameters, got {}",
             cfg.layers,
             cfg.readout,
+            cfg.reupload,
             cfg.input_scaling,
             v.params.len(),
             params.len()

@@ -1,6 +1,6 @@
 //! The layered ansatz as an allocation-free simulator with exact gradients.
 //!
-//! Three exact rewrites make it fast; none changes a single expectation value:
+//! Three exact rewrites make it fast; none changes a result beyond rounding:
 //!
 //! * **Fusion.** On each qubit, a layer applies RX(enc)·RX(a)·RY(b)·RZ(c) with no
 //!   other gate on that qubit in between, so they fuse to one 2×2 unitary
@@ -22,6 +22,12 @@
 //! Parameter shift evaluates the ±π/2-shifted circuits exactly, restarting each
 //! from the stored φ_l: a shift of θ by ±π/2 is the extra gate exp(∓iπ/4·P̃)
 //! applied to φ_l.
+//!
+//! Everything that depends on θ alone (the trigonometry of L·d·3 angles, the
+//! fused gates without encoding, the conjugated generators) is cached and only
+//! rebuilt when θ changes, so a rollout with fixed parameters pays for d sines
+//! and cosines of the encoding per step. On x86-64 CPUs with AVX2 the same
+//! kernels run compiled for AVX2 (chosen at run time, bit-identical results).
 
 use super::complex::{C64, Mat2};
 use super::kernels::{apply_1q, diag_expectation, gather, pauli_overlaps, product_state};
@@ -461,8 +467,8 @@ impl Circuit {
         self.avx2 = false;
     }
 
-    /// The final statevector (after the last CNOT ladder) in PennyLane's
-    /// convention — wire 0 is the most significant bit — for inspection and tests.
+    /// The final statevector (after the last CNOT ladder) of the last
+    /// evaluation, in PennyLane's convention — wire 0 is the most significant bit — for inspection and tests.
     pub fn final_state(&self) -> Vec<(f64, f64)> {
         let d = self.qubits;
         let last = self.last_state();
