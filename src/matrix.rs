@@ -854,7 +854,7 @@ pub fn text_summary(m: &Matrix, out: &Path) -> anyhow::Result<String> {
         let pname = spec::resolve(p)?.name().to_string();
         let _ = writeln!(
             s,
-            "{pname}: mean evaluation return ± std across seeds ({} actions, M = {})",
+            "{pname}: mean evaluation return ± sample std across seeds ({} actions, M = {})",
             if m.greedy { "greedy" } else { "sampled" },
             m.eval_episodes
         );
@@ -868,7 +868,7 @@ pub fn text_summary(m: &Matrix, out: &Path) -> anyhow::Result<String> {
             for sg in &m.eval_noise {
                 match by.get(&(pname.clone(), a.clone(), fmt_f64(*sg))) {
                     Some(v) => {
-                        let (mu, sd) = crate::rollout::mean_std(v);
+                        let (mu, sd) = (crate::report::stats::mean(v), crate::report::stats::sample_std(v));
                         let _ = write!(s, " {:>16}", format!("{mu:.1} ± {sd:.1}"));
                     }
                     None => {

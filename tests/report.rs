@@ -173,7 +173,7 @@ fn report_tables_hold_the_expected_numbers() {
     );
     let mlp = eff.lines().find(|l| l.starts_with("| `mlp-64`")).unwrap();
     assert!(mlp.contains("| 4,610 |"), "{mlp}");
-    assert!(mlp.contains("| 12.00 ± 1.58 |"), "{mlp}");
+    assert!(mlp.contains("| 12.0 ± 1.6 |"), "{mlp}");
     assert!(mlp.contains("| 3,000 ± 1,581 |"), "{mlp}");
     assert!(mlp.contains("| 2.50 ± 0.00 |"), "{mlp}");
     assert!(mlp.contains("| ≈ 4,600 | 38.7 |"), "{mlp}");
@@ -182,7 +182,7 @@ fn report_tables_hold_the_expected_numbers() {
         .find(|l| l.starts_with("| `vqc-paper`"))
         .unwrap();
     assert!(
-        vqc.contains("| 36 |") && vqc.contains("| 20.00 ± 0.00 |"),
+        vqc.contains("| 36 |") && vqc.contains("| 20.0 ± 0.0 |"),
         "{vqc}"
     );
     assert!(vqc.contains("| 36 | 51.4 |"), "{vqc}");

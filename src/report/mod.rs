@@ -350,6 +350,19 @@ impl Study {
         it.all(|m| m == first).then_some(first)
     }
 
+    /// "sampled actions, M = 500": the protocol in a few words, for plots and the terminal.
+    pub fn protocol_short(&self) -> String {
+        let actions = match self.greedy() {
+            Some(true) => "greedy actions",
+            Some(false) => "sampled actions",
+            None => "mixed greedy/sampled actions",
+        };
+        match self.eval_episodes() {
+            Some(m) => format!("{actions}, M = {m}"),
+            None => format!("{actions}, M varies"),
+        }
+    }
+
     fn rows(&self) -> impl Iterator<Item = &SummaryRow> {
         self.plants
             .iter()

@@ -209,6 +209,9 @@ fn render(ctx: &Ctx, fig: Figure, out: &Path, stem: &str) -> anyhow::Result<[Pat
     Ok([png, svg_path])
 }
 
+/// (σ, mean return, std across seeds) of one point of Fig. 4.
+type SigmaPoint = (f64, f64, f64);
+
 /// One series' training curve across seeds.
 struct Curve {
     label: String,
@@ -217,8 +220,10 @@ struct Curve {
     raw_mean: Vec<f64>,
     /// Mean across seeds of each seed's MA(10).
     ma_mean: Vec<f64>,
-    /// Sample std across seeds of MA(10) (0 with one seed).
-    ma_std: Vec<f64>,
+    /// The ±1 std band of MA(10) across seeds (sample std, 0 with one
+    /// seed), clipped to the range the seeds' MA(10) actually span, so the
+    /// band never claims returns above the plant's maximum (500 on CartPole).
+    band: Vec<(f64, f64)>,
 }
 
 fn training_curves(plant: &PlantResults) -> Vec<Curve> {
@@ -242,8 +247,14 @@ fn training_curves(plant: &PlantResults) -> Vec<Curve> {
                 seeds: se.cells.len(),
                 raw_mean: (0..len).map(|e| stats::mean(&at(&raws, e))).collect(),
                 ma_mean: (0..len).map(|e| stats::mean(&at(&ma_refs, e))).collect(),
-                ma_std: (0..len)
-                    .map(|e| stats::sample_std(&at(&ma_refs, e)).unwrap_or(0.0))
+                band: (0..len)
+                    .map(|e| {
+                        let v = at(&ma_refs, e);
+                        let (m, sd) = (stats::mean(&v), stats::sample_std(&v).unwrap_or(0.0));
+                        let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+                        let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                        ((m - sd).max(lo), (m + sd).min(hi))
+                    })
                     .collect(),
             }
         })
@@ -397,8 +408,8 @@ impl Ctx<'_> {
         let mut hi = f64::NEG_INFINITY;
         for c in self.curves {
             for e in (0..c.ma_mean.len()).filter(|&e| in_range(e)) {
-                lo = lo.min(c.ma_mean[e] - c.ma_std[e]);
-                hi = hi.max(c.ma_mean[e] + c.ma_std[e]);
+                lo = lo.min(c.band[e].0);
+                hi = hi.max(c.band[e].1);
                 if !zoom {
                     lo = lo.min(c.raw_mean[e]);
                     hi = hi.max(c.raw_mean[e]);
@@ -448,15 +459,8 @@ impl Ctx<'_> {
             if idx.is_empty() {
                 continue;
             }
-            let mut band: Vec<(f64, f64)> = idx
-                .iter()
-                .map(|&e| (xs(e), c.ma_mean[e] + c.ma_std[e]))
-                .collect();
-            band.extend(
-                idx.iter()
-                    .rev()
-                    .map(|&e| (xs(e), c.ma_mean[e] - c.ma_std[e])),
-            );
+            let mut band: Vec<(f64, f64)> = idx.iter().map(|&e| (xs(e), c.band[e].1)).collect();
+            band.extend(idx.iter().rev().map(|&e| (xs(e), c.band[e].0)));
             chart
                 .draw_series(std::iter::once(Polygon::new(band, col.mix(0.18).filled())))
                 .map_err(pe)?;
@@ -498,9 +502,10 @@ impl Ctx<'_> {
         let (main, legend) = root.split_horizontally(SIZE.0 - LEGEND_W);
         let sigmas = &self.study.sigmas;
         let smax = sigmas.iter().copied().fold(0.0f64, f64::max);
+        let smin = sigmas.iter().copied().fold(f64::INFINITY, f64::min);
         let pad = if smax > 0.0 { 0.06 * smax } else { 0.01 };
         // Per series: (σ, mean, std) across seeds.
-        let pts: Vec<Vec<(f64, f64, f64)>> = self
+        let pts: Vec<Vec<SigmaPoint>> = self
             .plant
             .series
             .iter()
@@ -522,13 +527,20 @@ impl Ctx<'_> {
             .collect();
         // The paper's Table II, once per paper agent, coloured like the first
         // of our agents mapped to it.
-        let mut paper_lines: Vec<(String, RGBColor, Vec<(f64, f64, f64)>)> = Vec::new();
+        let mut paper_lines: Vec<(String, RGBColor, Vec<SigmaPoint>)> = Vec::new();
         if let Some(p) = self.paper {
             for (i, se) in self.plant.series.iter().enumerate() {
                 if let Some(a) = p.for_series(&self.plant.name, se)
                     && !paper_lines.iter().any(|(l, ..)| *l == a.label)
                 {
-                    let v = a.table2.iter().map(|t| (t.sigma, t.mean, t.std)).collect();
+                    // Only the σ range we evaluated; no error bars (the
+                    // paper's ± is over episodes, ours over seeds).
+                    let v = a
+                        .table2
+                        .iter()
+                        .filter(|t| t.sigma >= smin - 1e-9 && t.sigma <= smax + 1e-9)
+                        .map(|t| (t.sigma, t.mean, 0.0))
+                        .collect();
                     paper_lines.push((a.label.clone(), color(i), v));
                 }
             }
@@ -555,11 +567,7 @@ impl Ctx<'_> {
             .y_label_area_size(92)
             .build_cartesian_2d(-pad..smax + pad, ylo..yhi)
             .map_err(pe)?;
-        let protocol = match (self.study.greedy(), self.study.eval_episodes()) {
-            (Some(true), Some(m)) => format!("greedy actions, M = {m}"),
-            (Some(false), Some(m)) => format!("sampled actions, M = {m}"),
-            _ => "see summary.md".into(),
-        };
+        let protocol = self.study.protocol_short();
         chart
             .configure_mesh()
             .x_desc("observation noise σ (ε ~ N(0, σ²I), observation units)")
@@ -615,17 +623,20 @@ impl Ctx<'_> {
                 ))
                 .map_err(pe)?;
             chart
-                .draw_series(
-                    v.iter()
-                        .map(|&(s, m, _)| Circle::new((s, m), 6, col.stroke_width(2))),
-                )
+                .draw_series(v.iter().flat_map(|&(s, m, _)| {
+                    [
+                        Circle::new((s, m), 6, WHITE.filled()),
+                        Circle::new((s, m), 6, col.stroke_width(2)),
+                    ]
+                }))
                 .map_err(pe)?;
             keys.push(Key::Dashed(*col, format!("paper {label}")));
         }
         draw_legend(&legend, &keys)
     }
 
-    /// Fig. 5: parameter count (log scale) and training time bars.
+    /// Fig. 5: parameter count (log scale) and training time bars, ours
+    /// beside the paper's where the paper reports the agent.
     fn efficiency<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> anyhow::Result<()> {
         let (main, legend) = root.split_horizontally(SIZE.0 - LEGEND_W);
         let main = main
@@ -637,198 +648,79 @@ impl Ctx<'_> {
             .map_err(pe)?;
         let panels = main.split_evenly((1, 2));
         let series = &self.plant.series;
-        let n = series.len();
-        let labels: Vec<String> = series.iter().map(|s| s.label.clone()).collect();
         let refs: Vec<_> = series
             .iter()
             .map(|se| self.paper.and_then(|p| p.for_series(&self.plant.name, se)))
             .collect();
         let with_paper = refs.iter().any(|r| r.is_some());
         let (w, shift) = if with_paper { (0.36, 0.2) } else { (0.6, 0.0) };
-        let x_fmt = |x: &f64| {
-            let i = x.round();
-            if (x - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < labels.len() {
-                labels[i as usize].clone()
-            } else {
-                String::new()
-            }
-        };
+        let labels: Vec<String> = series.iter().map(|s| s.label.clone()).collect();
 
-        // Left: trainable parameters, log scale.
-        let params: Vec<f64> = series
-            .iter()
-            .map(|se| {
-                stats::mean(
-                    &se.cells
-                        .iter()
-                        .map(|c| c.num_params as f64)
-                        .collect::<Vec<_>>(),
-                )
-            })
-            .collect();
-        let pmax = params
-            .iter()
-            .copied()
-            .chain(refs.iter().flatten().map(|a| a.params))
-            .fold(1.0f64, f64::max);
-        let mut chart = ChartBuilder::on(&panels[0])
-            .caption("trainable parameters", (FONT, 24))
-            .margin(18)
-            .x_label_area_size(56)
-            .y_label_area_size(92)
-            .build_cartesian_2d(-0.5..n as f64 - 0.5, (1.0..pmax * 6.0).log_scale())
-            .map_err(pe)?;
-        chart
-            .configure_mesh()
-            .disable_x_mesh()
-            .x_labels(n.max(1))
-            .x_label_formatter(&x_fmt)
-            .y_desc("parameters (count, log scale)")
-            .y_label_formatter(&|y| super::tables::fmt_thousands(*y))
-            .axis_desc_style((FONT, 22))
-            .label_style((FONT, 18))
-            .light_line_style(TRANSPARENT)
-            .bold_line_style(RGBColor(215, 215, 215))
-            .draw()
-            .map_err(pe)?;
-        let value_style =
-            TextStyle::from((FONT, 18).into_font()).pos(Pos::new(HPos::Center, VPos::Bottom));
-        for (i, (&p, r)) in params.iter().zip(&refs).enumerate() {
+        let mut params = Vec::new();
+        let mut times = Vec::new();
+        for (i, (se, r)) in series.iter().zip(&refs).enumerate() {
             let x = i as f64 - if r.is_some() { shift } else { 0.0 };
-            let col = color(i);
-            chart
-                .draw_series(std::iter::once(Rectangle::new(
-                    [(x - w / 2.0, 1.0), (x + w / 2.0, p)],
-                    col.filled(),
-                )))
-                .map_err(pe)?;
-            chart
-                .draw_series(std::iter::once(Text::new(
-                    super::tables::fmt_thousands(p),
-                    (x, p * 1.15),
-                    value_style.clone(),
-                )))
-                .map_err(pe)?;
+            let p: Vec<f64> = se.cells.iter().map(|c| c.num_params as f64).collect();
+            let p = stats::mean(&p);
+            params.push(Bar::ours(x, w, p, None, color(i), fmt_thousands(p)));
+            let t: Vec<f64> = se
+                .cells
+                .iter()
+                .filter_map(|c| c.timing.as_ref())
+                .map(|t| t.train_seconds)
+                .collect();
+            if !t.is_empty() {
+                let (m, sd) = (stats::mean(&t), stats::sample_std(&t).unwrap_or(0.0));
+                times.push(Bar::ours(x, w, m, Some(sd), color(i), fmt_seconds(m)));
+            }
             if let Some(a) = r {
                 let x = i as f64 + shift;
-                chart
-                    .draw_series([
-                        Rectangle::new(
-                            [(x - w / 2.0, 1.0), (x + w / 2.0, a.params)],
-                            col.mix(0.3).filled(),
-                        ),
-                        Rectangle::new(
-                            [(x - w / 2.0, 1.0), (x + w / 2.0, a.params)],
-                            col.stroke_width(2),
-                        ),
-                    ])
-                    .map_err(pe)?;
                 let approx = if a.params_approximate { "≈" } else { "" };
-                chart
-                    .draw_series(std::iter::once(Text::new(
-                        format!("{approx}{}", super::tables::fmt_thousands(a.params)),
-                        (x, a.params * 1.15),
-                        value_style.clone(),
-                    )))
-                    .map_err(pe)?;
+                params.push(Bar::paper(
+                    x,
+                    w,
+                    a.params,
+                    color(i),
+                    format!("{approx}{}", fmt_thousands(a.params)),
+                ));
+                times.push(Bar::paper(
+                    x,
+                    w,
+                    a.train_seconds,
+                    color(i),
+                    fmt_seconds(a.train_seconds),
+                ));
             }
         }
-
-        // Right: wall-clock training time, mean ± std across seeds.
-        let times: Vec<Option<(f64, f64)>> = series
+        bar_panel(
+            &panels[0],
+            "trainable parameters",
+            "parameters (count, log scale)",
+            &labels,
+            &params,
+            true,
+        )?;
+        // Training times can differ by orders of magnitude (ours vs the
+        // paper's Python stack): switch to a log axis when they do.
+        let positive: Vec<f64> = times.iter().map(|b| b.value).filter(|v| *v > 0.0).collect();
+        let (tmin, tmax) = positive
             .iter()
-            .map(|se| {
-                let v: Vec<f64> = se
-                    .cells
-                    .iter()
-                    .filter_map(|c| c.timing.as_ref())
-                    .map(|t| t.train_seconds)
-                    .collect();
-                (!v.is_empty()).then(|| (stats::mean(&v), stats::sample_std(&v).unwrap_or(0.0)))
-            })
-            .collect();
-        let tmax = times
-            .iter()
-            .flatten()
-            .map(|&(m, s)| m + s)
-            .chain(refs.iter().flatten().map(|a| a.train_seconds))
-            .fold(0.0f64, f64::max);
-        let tmax = if tmax > 0.0 { tmax * 1.2 } else { 1.0 };
-        let mut chart = ChartBuilder::on(&panels[1])
-            .caption("wall-clock training time", (FONT, 24))
-            .margin(18)
-            .x_label_area_size(56)
-            .y_label_area_size(92)
-            .build_cartesian_2d(-0.5..n as f64 - 0.5, 0.0..tmax)
-            .map_err(pe)?;
-        chart
-            .configure_mesh()
-            .disable_x_mesh()
-            .x_labels(n.max(1))
-            .x_label_formatter(&x_fmt)
-            .y_desc("training time (s)")
-            .y_label_formatter(&|y| format!("{y:.1}"))
-            .axis_desc_style((FONT, 22))
-            .label_style((FONT, 18))
-            .light_line_style(TRANSPARENT)
-            .bold_line_style(RGBColor(215, 215, 215))
-            .draw()
-            .map_err(pe)?;
-        for (i, (t, r)) in times.iter().zip(&refs).enumerate() {
-            let col = color(i);
-            let x = i as f64 - if r.is_some() { shift } else { 0.0 };
-            match t {
-                Some((m, sd)) => {
-                    chart
-                        .draw_series(std::iter::once(Rectangle::new(
-                            [(x - w / 2.0, 0.0), (x + w / 2.0, *m)],
-                            col.filled(),
-                        )))
-                        .map_err(pe)?;
-                    chart
-                        .draw_series(whisker(x, m - sd, m + sd, 0.08, BLACK.stroke_width(2)))
-                        .map_err(pe)?;
-                    chart
-                        .draw_series(std::iter::once(Text::new(
-                            format!("{m:.1} s"),
-                            (x, m + sd + 0.015 * tmax),
-                            value_style.clone(),
-                        )))
-                        .map_err(pe)?;
-                }
-                None => {
-                    chart
-                        .draw_series(std::iter::once(Text::new(
-                            "no timing.json",
-                            (x, 0.05 * tmax),
-                            value_style.clone(),
-                        )))
-                        .map_err(pe)?;
-                }
-            }
-            if let Some(a) = r {
-                let x = i as f64 + shift;
-                chart
-                    .draw_series([
-                        Rectangle::new(
-                            [(x - w / 2.0, 0.0), (x + w / 2.0, a.train_seconds)],
-                            col.mix(0.3).filled(),
-                        ),
-                        Rectangle::new(
-                            [(x - w / 2.0, 0.0), (x + w / 2.0, a.train_seconds)],
-                            col.stroke_width(2),
-                        ),
-                    ])
-                    .map_err(pe)?;
-                chart
-                    .draw_series(std::iter::once(Text::new(
-                        format!("{:.1} s", a.train_seconds),
-                        (x, a.train_seconds + 0.015 * tmax),
-                        value_style.clone(),
-                    )))
-                    .map_err(pe)?;
-            }
-        }
+            .fold((f64::INFINITY, 0.0f64), |(lo, hi), &v| {
+                (lo.min(v), hi.max(v))
+            });
+        let log_time = positive.len() == times.len() && !times.is_empty() && tmax / tmin > 30.0;
+        bar_panel(
+            &panels[1],
+            "wall-clock training time",
+            if log_time {
+                "training time (s, log scale)"
+            } else {
+                "training time (s)"
+            },
+            &labels,
+            &times,
+            log_time,
+        )?;
 
         let mut keys = vec![Key::Heading("agent".into())];
         for (i, se) in series.iter().enumerate() {
@@ -843,7 +735,223 @@ impl Ctx<'_> {
         if with_paper {
             keys.push(Key::Bar(GREY, 0.3, "paper (published)".into()));
         }
+        if series
+            .iter()
+            .any(|se| se.cells.iter().any(|c| c.timing.is_none()))
+        {
+            keys.push(Key::Heading("some cells lack timing.json".into()));
+        }
         draw_legend(&legend, &keys)
+    }
+}
+
+/// One bar of a Fig. 5 panel.
+struct Bar {
+    x: f64,
+    width: f64,
+    value: f64,
+    std: Option<f64>,
+    color: RGBColor,
+    /// Ours: solid. The paper's: light fill with an outline.
+    paper: bool,
+    text: String,
+}
+
+impl Bar {
+    fn ours(
+        x: f64,
+        width: f64,
+        value: f64,
+        std: Option<f64>,
+        color: RGBColor,
+        text: String,
+    ) -> Bar {
+        Bar {
+            x,
+            width,
+            value,
+            std,
+            color,
+            paper: false,
+            text,
+        }
+    }
+    fn paper(x: f64, width: f64, value: f64, color: RGBColor, text: String) -> Bar {
+        Bar {
+            x,
+            width,
+            value,
+            std: None,
+            color,
+            paper: true,
+            text,
+        }
+    }
+}
+
+fn fmt_thousands(v: f64) -> String {
+    super::tables::fmt_thousands(v)
+}
+
+/// `38.7 s`, `0.0349 s`: three significant digits.
+fn fmt_seconds(v: f64) -> String {
+    format!("{v:.*} s", super::tables::sig_decimals(v))
+}
+
+/// A bar chart over categories 0..labels.len() on a linear or log y axis.
+fn bar_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    caption: &str,
+    y_desc: &str,
+    labels: &[String],
+    bars: &[Bar],
+    log: bool,
+) -> anyhow::Result<()> {
+    let top = bars
+        .iter()
+        .map(|b| b.value + b.std.unwrap_or(0.0))
+        .fold(0.0f64, f64::max);
+    let n = labels.len().max(1);
+    let x_fmt = |x: &f64| {
+        let i = x.round();
+        if (x - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < labels.len() {
+            labels[i as usize].clone()
+        } else {
+            String::new()
+        }
+    };
+    let xr = -0.5..n as f64 - 0.5;
+    if log {
+        let bottom = bars
+            .iter()
+            .map(|b| b.value)
+            .filter(|v| *v > 0.0)
+            .fold(f64::INFINITY, f64::min);
+        // Whole decades below the smallest bar, so every bar has visible height.
+        let bottom = if bottom.is_finite() {
+            10f64.powf((bottom.log10() - 0.3).floor())
+        } else {
+            1.0
+        };
+        let bottom = if bottom >= 1.0 { 1.0 } else { bottom };
+        let top = (top.max(bottom * 10.0)) * 6.0;
+        let mut chart = bar_builder(area, caption)
+            .build_cartesian_2d(xr, (bottom..top).log_scale())
+            .map_err(pe)?;
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(n)
+            .x_label_formatter(&x_fmt)
+            .y_desc(y_desc)
+            .y_label_formatter(&|y| {
+                if *y >= 1.0 {
+                    fmt_thousands(*y)
+                } else {
+                    format!("{y:.*}", super::tables::sig_decimals(*y).saturating_sub(2))
+                }
+            })
+            .axis_desc_style((FONT, 22))
+            .label_style((FONT, 18))
+            .light_line_style(TRANSPARENT)
+            .bold_line_style(RGBColor(215, 215, 215))
+            .draw()
+            .map_err(pe)?;
+        for b in bars {
+            let (lo, hi) = (b.x - b.width / 2.0, b.x + b.width / 2.0);
+            let v = b.value.max(bottom);
+            chart
+                .draw_series(bar_shapes(lo, hi, bottom, v, b))
+                .map_err(pe)?;
+            let mut label_y = v * 1.15;
+            if let Some(sd) = b.std.filter(|sd| *sd > 0.0) {
+                let wlo = (b.value - sd).max(bottom);
+                chart
+                    .draw_series(whisker(b.x, wlo, b.value + sd, 0.08, BLACK.stroke_width(2)))
+                    .map_err(pe)?;
+                label_y = (b.value + sd) * 1.15;
+            }
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    b.text.clone(),
+                    (b.x, label_y),
+                    value_style(),
+                )))
+                .map_err(pe)?;
+        }
+    } else {
+        let top = if top > 0.0 { top * 1.2 } else { 1.0 };
+        let mut chart = bar_builder(area, caption)
+            .build_cartesian_2d(xr, 0.0..top)
+            .map_err(pe)?;
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(n)
+            .x_label_formatter(&x_fmt)
+            .y_desc(y_desc)
+            .y_label_formatter(&|y| {
+                format!("{y:.*}", super::tables::sig_decimals(top).saturating_sub(1))
+            })
+            .axis_desc_style((FONT, 22))
+            .label_style((FONT, 18))
+            .light_line_style(TRANSPARENT)
+            .bold_line_style(RGBColor(215, 215, 215))
+            .draw()
+            .map_err(pe)?;
+        for b in bars {
+            let (lo, hi) = (b.x - b.width / 2.0, b.x + b.width / 2.0);
+            chart
+                .draw_series(bar_shapes(lo, hi, 0.0, b.value, b))
+                .map_err(pe)?;
+            let sd = b.std.unwrap_or(0.0);
+            if sd > 0.0 {
+                chart
+                    .draw_series(whisker(
+                        b.x,
+                        b.value - sd,
+                        b.value + sd,
+                        0.08,
+                        BLACK.stroke_width(2),
+                    ))
+                    .map_err(pe)?;
+            }
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    b.text.clone(),
+                    (b.x, b.value + sd + 0.015 * top),
+                    value_style(),
+                )))
+                .map_err(pe)?;
+        }
+    }
+    Ok(())
+}
+
+fn bar_builder<'a, 'b, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    caption: &'b str,
+) -> ChartBuilder<'a, 'b, DB> {
+    let mut b = ChartBuilder::on(area);
+    b.caption(caption, (FONT, 24))
+        .margin(18)
+        .x_label_area_size(56)
+        .y_label_area_size(92);
+    b
+}
+
+fn value_style() -> TextStyle<'static> {
+    TextStyle::from((FONT, 16).into_font()).pos(Pos::new(HPos::Center, VPos::Bottom))
+}
+
+fn bar_shapes(x0: f64, x1: f64, y0: f64, y1: f64, b: &Bar) -> Vec<Rectangle<(f64, f64)>> {
+    if b.paper {
+        vec![
+            Rectangle::new([(x0, y0), (x1, y1)], b.color.mix(0.3).filled()),
+            Rectangle::new([(x0, y0), (x1, y1)], b.color.stroke_width(2)),
+        ]
+    } else {
+        vec![Rectangle::new([(x0, y0), (x1, y1)], b.color.filled())]
     }
 }
 

@@ -191,7 +191,14 @@ pub struct SeedSummary {
 /// stratum for a one-plant table). `stream` names the bootstrap's random
 /// stream, so every table entry has its own reproducible draws.
 pub fn summarize(strata: &[&[f64]], opts: &Bootstrap, stream: &str) -> SeedSummary {
-    let all: Vec<f64> = strata.iter().flat_map(|s| s.iter().copied()).collect();
+    // Sorted first, so the mean sums in the same order as the IQM and the two
+    // agree to the last bit when nothing is trimmed (n ≤ 3).
+    let all = sorted(
+        &strata
+            .iter()
+            .flat_map(|s| s.iter().copied())
+            .collect::<Vec<_>>(),
+    );
     SeedSummary {
         n: all.len(),
         mean: mean(&all),
@@ -295,6 +302,15 @@ mod tests {
         assert!(close(m, 3.25));
         assert!(close(s, ((5.0625 + 3.0 * 0.5625) / 4.0f64).sqrt()));
         assert!(pooled_mean_std(&[]).0.is_nan());
+    }
+
+    #[test]
+    fn summary_mean_equals_untrimmed_iqm() {
+        let x = [24.35, 19.1, 29.6];
+        let s = summarize(&[&x], &Bootstrap::default(), "m");
+        assert_eq!(s.n, 3);
+        assert_eq!(s.mean.to_bits(), s.iqm.to_bits());
+        assert!(s.std.is_some() && s.iqm_ci.is_some());
     }
 
     #[test]

@@ -93,12 +93,17 @@ fn row(cells: &[String]) -> String {
     format!("| {} |\n", cells.join(" | "))
 }
 
-fn header(cols: &[String]) -> String {
+/// A header row and its rule: the first `text_cols` columns left-aligned, numbers right-aligned.
+fn header(cols: &[String], text_cols: usize) -> String {
     let mut s = row(cols);
-    let rule: Vec<String> = cols
-        .iter()
-        .enumerate()
-        .map(|(i, _)| if i == 0 { ":--".into() } else { "--:".into() })
+    let rule: Vec<String> = (0..cols.len())
+        .map(|i| {
+            if i < text_cols {
+                ":--".into()
+            } else {
+                "--:".into()
+            }
+        })
         .collect();
     s.push_str(&row(&rule));
     s
@@ -145,7 +150,7 @@ fn table1(study: &Study, plant: &PlantResults, paper: Option<&PaperReference>) -
     if let Some(p) = paper.filter(|_| refs.iter().any(|r| r.is_some())) {
         cols.push(format!("Paper ({} episodes)", p.eval_episodes));
     }
-    s.push_str(&header(&cols));
+    s.push_str(&header(&cols, 3));
     for (se, pref) in plant.series.iter().zip(&refs) {
         let key = format!("table1/{}/{}/{}", plant.name, se.label, fmt_sigma(sigma));
         let ret = summarize_one(study, &per_seed(se, sigma, |r| r.mean_return), &key);
@@ -204,7 +209,7 @@ fn table2(study: &Study, plant: &PlantResults, paper: Option<&PaperReference>) -
             cols.push(format!("Paper {}", a.label));
         }
     }
-    s.push_str(&header(&cols));
+    s.push_str(&header(&cols, 1));
     for &sigma in &study.sigmas {
         let mut cells = vec![format!("{sigma:.2}")];
         for (se, r) in plant.series.iter().zip(&refs) {
@@ -237,11 +242,22 @@ fn timing_values(se: &Series, f: impl Fn(&super::Timing) -> f64) -> Vec<f64> {
         .collect()
 }
 
-fn fmt_timing(v: &[f64], prec: usize) -> String {
+/// Decimals that show `v` to 3 significant digits (at most 4 decimals):
+/// 38.7, 2.50, 0.0349. Wall-clock times span orders of magnitude.
+pub fn sig_decimals(v: f64) -> usize {
+    if !v.is_finite() || v == 0.0 {
+        return 2;
+    }
+    (2 - v.abs().log10().floor() as i64).clamp(0, 4) as usize
+}
+
+/// Wall-clock values across seeds, mean ± std to 3 significant digits; `n/a` without timing.json.
+fn fmt_timing(v: &[f64]) -> String {
     if v.is_empty() {
         "n/a".into()
     } else {
-        fmt_pm(stats::mean(v), stats::sample_std(v), prec)
+        let m = stats::mean(v);
+        fmt_pm(m, stats::sample_std(v), sig_decimals(m))
     }
 }
 
@@ -277,7 +293,7 @@ fn efficiency(study: &Study, plant: &PlantResults, paper: Option<&PaperReference
         cols.push("Paper parameters".into());
         cols.push("Paper training time, s".into());
     }
-    s.push_str(&header(&cols));
+    s.push_str(&header(&cols, 2));
     for (se, r) in plant.series.iter().zip(&refs) {
         let mut params: Vec<usize> = se.cells.iter().map(|c| c.num_params).collect();
         params.sort_unstable();
@@ -305,14 +321,14 @@ fn efficiency(study: &Study, plant: &PlantResults, paper: Option<&PaperReference
             se.arch.clone(),
             params,
             eps.join(", "),
-            fmt_timing(&timing_values(se, |t| t.train_seconds), 2),
+            fmt_timing(&timing_values(se, |t| t.train_seconds)),
             format!(
                 "{} ± {}",
                 fmt_thousands(stats::mean(&steps)),
                 stats::sample_std(&steps).map_or("–".into(), fmt_thousands)
             ),
-            fmt_timing(&timing_values(se, |t| t.us_per_step), 2),
-            fmt_timing(&timing_values(se, |t| t.eval_seconds), 2),
+            fmt_timing(&timing_values(se, |t| t.us_per_step)),
+            fmt_timing(&timing_values(se, |t| t.eval_seconds)),
         ];
         if with_paper {
             match r {
@@ -369,6 +385,7 @@ fn aggregate(study: &Study) -> Option<String> {
             "Success rate, IQM [95% CI]",
         ]
         .map(String::from),
+        1,
     ));
     for label in labels {
         let strata: Vec<Vec<f64>> = study
@@ -428,11 +445,22 @@ pub fn summary_markdown(
     let en: Vec<String> = study.sigmas.iter().map(|&x| fmt_sigma(x)).collect();
     let _ = writeln!(s, "- Evaluation observation noise σ: {}", en.join(", "));
     let _ = writeln!(s, "- Evaluation: {}", study.protocol());
-    if paper.is_some() {
+    if let Some(p) = paper {
+        let map: Vec<String> = p
+            .agents
+            .iter()
+            .map(|a| match (&a.match_agent, &a.match_kind) {
+                (Some(name), _) => format!("`{name}` ↔ the paper's {}", a.label),
+                (None, Some(kind)) => format!("{kind} agents ↔ the paper's {}", a.label),
+                (None, None) => format!("the paper's {} (unmapped)", a.label),
+            })
+            .collect();
         let _ = writeln!(
             s,
-            "- This is the paper's study: the paper's published numbers stand beside ours \
-             (classical agents ↔ the paper's MLP, `vqc-paper` ↔ the paper's VQC)."
+            "- This is the paper's study: on plant `{}` the paper's published numbers stand \
+             beside ours ({}).",
+            p.plant,
+            map.join(", ")
         );
     }
     s.push_str(
@@ -456,7 +484,7 @@ pub fn summary_markdown(
         s.push_str("### Figures\n\n");
         for (title, stem) in [
             (
-                "Fig. 2 — learning curves: raw return and MA(10), mean ± 1 std across seeds",
+                "Fig. 2 — learning curves: raw return and MA(10), mean across seeds, band ± 1 std (clipped to the seeds’ range)",
                 &stems.learning_curves,
             ),
             (
@@ -509,7 +537,7 @@ pub fn terminal_summary(
             "{}, return at σ = {} ({}):",
             plant.name,
             fmt_sigma(sigma),
-            study.protocol().replace("**", "")
+            study.protocol_short()
         );
         for se in &plant.series {
             let key = format!("table1/{}/{}/{}", plant.name, se.label, fmt_sigma(sigma));
@@ -555,6 +583,10 @@ mod tests {
             ),
             "499.0 [497.2, 499.8]"
         );
+        assert_eq!(sig_decimals(38.7), 1);
+        assert_eq!(sig_decimals(2.5), 2);
+        assert_eq!(sig_decimals(0.0349), 4);
+        assert_eq!(sig_decimals(123.4), 0);
         assert_eq!(fmt_thousands(4610.0), "4,610");
         assert_eq!(fmt_thousands(36.0), "36");
         assert_eq!(fmt_thousands(1234567.0), "1,234,567");
