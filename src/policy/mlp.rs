@@ -93,14 +93,14 @@ impl Mlp {
         let p = &self.params;
         for i in 0..h {
             let row = &p[w1 + i * d..w1 + (i + 1) * d];
-            let z = p[b1 + i] + row.iter().zip(s).map(|(w, x)| w * x).sum::<f64>();
-            self.h1[i] = fast_tanh(z);
+            self.h1[i] = p[b1 + i] + row.iter().zip(s).map(|(w, x)| w * x).sum::<f64>();
         }
+        tanh_slice(&mut self.h1);
         for i in 0..h {
             let row = &p[w2 + i * h..w2 + (i + 1) * h];
-            let z = p[b2 + i] + dot(row, &self.h1);
-            self.h2[i] = fast_tanh(z);
+            self.h2[i] = p[b2 + i] + dot(row, &self.h1);
         }
+        tanh_slice(&mut self.h2);
         for (j, o) in out.iter_mut().enumerate().take(k) {
             let row = &p[w3 + j * h..w3 + (j + 1) * h];
             *o = p[b3 + j] + dot(row, &self.h2);
@@ -108,35 +108,126 @@ impl Mlp {
     }
 }
 
-#[inline]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    // Four independent accumulators over exact chunks: the compiler vectorises
-    // this (no bounds checks, no reassociation of a single sum needed).
-    let mut acc = [0.0; 4];
-    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+/// Dot product with 16 independent accumulators.
+///
+/// One accumulator per lane keeps the sum order fixed (so results are the same
+/// on every CPU and code path) while giving the FPU 16 independent chains: the
+/// loop is throughput-bound, not add-latency-bound. The order is: lane
+/// `j mod 16` accumulates element j, lanes are combined pairwise, then the
+/// remainder is added.
+#[inline(always)]
+fn dot_body(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0f64; 16];
+    let (ca, cb) = (a.chunks_exact(16), b.chunks_exact(16));
     let (ra, rb) = (ca.remainder(), cb.remainder());
     for (x, y) in ca.zip(cb) {
-        acc[0] += x[0] * y[0];
-        acc[1] += x[1] * y[1];
-        acc[2] += x[2] * y[2];
-        acc[3] += x[3] * y[3];
+        for l in 0..16 {
+            acc[l] += x[l] * y[l];
+        }
     }
-    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+    for w in [8, 4, 2, 1] {
+        for l in 0..w {
+            acc[l] += acc[l + w];
+        }
+    }
+    let mut s = acc[0];
     for (x, y) in ra.iter().zip(rb) {
         s += x * y;
     }
     s
 }
 
-/// tanh through one `exp`: tanh|x| = (1 − e^{−2|x|}) / (1 + e^{−2|x|}).
-///
-/// libm's `tanh` (via `expm1`) was a third of training time; this is ~2× faster
-/// and within a few ulp of it. Backward uses the stored activations, so the
-/// gradient is exact for this forward whatever its last-bit rounding.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn dot_avx2(a: &[f64], b: &[f64]) -> f64 {
+    // Same code, compiled with 4-wide vectors; no FMA, so bit-identical to the portable path.
+    dot_body(a, b)
+}
+
 #[inline]
-fn fast_tanh(x: f64) -> f64 {
-    let t = (-2.0 * x.abs()).exp();
-    ((1.0 - t) / (1.0 + t)).copysign(x)
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if has_avx2() {
+            // SAFETY: the CPU supports AVX2 (checked at run time).
+            return unsafe { dot_avx2(a, b) };
+        }
+    }
+    dot_body(a, b)
+}
+
+#[cfg(target_arch = "x86_64")]
+fn has_avx2() -> bool {
+    use std::sync::OnceLock;
+    static AVX2: OnceLock<bool> = OnceLock::new();
+    *AVX2.get_or_init(|| std::arch::is_x86_feature_detected!("avx2"))
+}
+
+/// In-place tanh of a slice, vectorisable.
+///
+/// libm's `tanh`, then `exp` + a division per element, were over half of an MLP
+/// forward pass: scalar calls with long latencies. This evaluates
+/// tanh|x| = (1 − e^{−2|x|}) / (1 + e^{−2|x|}) with an inline exp (Cody–Waite
+/// reduction e^a = 2^k·e^r, |r| ≤ ln2/2, degree-12 Taylor polynomial, 2^k built
+/// from the exponent bits), so the whole loop compiles to vector instructions.
+/// Error ≤ ~3e-16 against libm (tested). Backward uses the stored activations,
+/// so gradients are exact for this forward.
+#[inline(always)]
+fn tanh_slice_body(z: &mut [f64]) {
+    const LOG2E: f64 = std::f64::consts::LOG2_E;
+    const LN2_HI: f64 = 6.931_471_803_691_238_16e-1;
+    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
+    // 1.5·2^52: adding it rounds to an integer held in the low mantissa bits.
+    const SHIFT: f64 = 6_755_399_441_055_744.0;
+    const MASK: u64 = (1 << 52) - 1;
+    for v in z.iter_mut() {
+        let x = *v;
+        // e^{-40} ≈ 4e-18: beyond this tanh is ±1 to the last bit anyway.
+        let a = (-2.0 * x.abs()).max(-40.0);
+        let kf = a * LOG2E + SHIFT;
+        let kbits = kf.to_bits();
+        let k = kf - SHIFT;
+        let r = (a - k * LN2_HI) - k * LN2_LO;
+        let mut p = 1.0 / 479_001_600.0;
+        for c in [
+            1.0 / 39_916_800.0,
+            1.0 / 3_628_800.0,
+            1.0 / 362_880.0,
+            1.0 / 40_320.0,
+            1.0 / 5_040.0,
+            1.0 / 720.0,
+            1.0 / 120.0,
+            1.0 / 24.0,
+            1.0 / 6.0,
+            0.5,
+            1.0,
+            1.0,
+        ] {
+            p = p * r + c;
+        }
+        // 2^k from the integer in kbits' low bits (offset by 2^51).
+        let scale = f64::from_bits(((kbits & MASK).wrapping_sub(1 << 51).wrapping_add(1023)) << 52);
+        let t = p * scale;
+        *v = ((1.0 - t) / (1.0 + t)).copysign(x);
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn tanh_slice_avx2(z: &mut [f64]) {
+    tanh_slice_body(z)
+}
+
+/// tanh of every element of `z`, on the widest vector unit available (same results on all paths).
+fn tanh_slice(z: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if has_avx2() {
+            // SAFETY: the CPU supports AVX2 (checked at run time).
+            return unsafe { tanh_slice_avx2(z) };
+        }
+    }
+    tanh_slice_body(z)
 }
 
 impl Policy for Mlp {
@@ -218,8 +309,27 @@ impl Policy for Mlp {
 }
 
 impl Mlp {
-    /// Backpropagation from the activations currently in `h1`, `h2`.
+    /// Backpropagation from the activations currently in `h1`, `h2`, on the
+    /// widest vector unit available (same results on every path: no FMA, same order).
     fn backprop(&mut self, obs: &[f64], dlogits: &[f64], grad: &mut [f64]) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if has_avx2() {
+                // SAFETY: the CPU supports AVX2 (checked at run time).
+                return unsafe { self.backprop_avx2(obs, dlogits, grad) };
+            }
+        }
+        self.backprop_body(obs, dlogits, grad)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn backprop_avx2(&mut self, obs: &[f64], dlogits: &[f64], grad: &mut [f64]) {
+        self.backprop_body(obs, dlogits, grad)
+    }
+
+    #[inline(always)]
+    fn backprop_body(&mut self, obs: &[f64], dlogits: &[f64], grad: &mut [f64]) {
         let (d, h, k) = (self.d, self.h, self.k);
         let [w1, b1, w2, b2, w3, b3] = self.offsets();
         let p = &self.params;
@@ -284,13 +394,35 @@ mod tests {
     }
 
     #[test]
-    fn fast_tanh_matches_libm() {
-        for i in -2000..=2000 {
-            let x = i as f64 * 0.01;
-            assert!((fast_tanh(x) - x.tanh()).abs() < 4e-16, "{x}");
+    fn dot_paths_agree_bit_for_bit() {
+        let mut r = rng::stream(5, "dot");
+        for n in [1usize, 4, 15, 16, 17, 64, 100, 128] {
+            let a: Vec<f64> = (0..n).map(|_| rng::uniform(&mut r, -1.0, 1.0)).collect();
+            let b: Vec<f64> = (0..n).map(|_| rng::uniform(&mut r, -1.0, 1.0)).collect();
+            let naive: f64 = a.iter().zip(&b).map(|(x, y)| x * y).sum();
+            assert!((dot(&a, &b) - naive).abs() < 1e-12);
+            assert_eq!(dot(&a, &b).to_bits(), dot_body(&a, &b).to_bits());
         }
-        assert_eq!(fast_tanh(1e3), 1.0);
-        assert_eq!(fast_tanh(-1e3), -1.0);
+    }
+
+    #[test]
+    fn vector_tanh_matches_libm_on_every_path() {
+        let xs: Vec<f64> = (-40_000..=40_000)
+            .map(|i| i as f64 * 0.0005)
+            .chain([1e3, -1e3, 1e-300, -0.0, 0.0, 25.0])
+            .collect();
+        let mut a = xs.clone();
+        tanh_slice(&mut a);
+        let mut b = xs.clone();
+        tanh_slice_body(&mut b);
+        let mut worst: f64 = 0.0;
+        for ((x, ya), yb) in xs.iter().zip(&a).zip(&b) {
+            assert_eq!(ya.to_bits(), yb.to_bits(), "paths differ at {x}");
+            worst = worst.max((ya - x.tanh()).abs());
+        }
+        assert!(worst < 5e-16, "max |error| vs libm = {worst:e}");
+        assert_eq!(a[a.len() - 6], 1.0);
+        assert_eq!(a[a.len() - 5], -1.0);
     }
 
     #[test]
