@@ -4,8 +4,8 @@
 //!     0.2 s, wrap and clip) replays Gymnasium's own trajectories
 //!     (`tests/fixtures/gymnasium/acrobot_v1.json`) to 1e-6, rewards and flags
 //!     included.
-//! (b) The rapier backend is measured against the exact ODE (RK4 at a 1 ms
-//!     step), next to Gymnasium's own RK4 at dt = 0.2; both figures are printed.
+//! (b) The rapier backend tracks the exact ODE (RK4 at a 1 ms step) at least
+//!     as closely as Gymnasium's own RK4 at dt = 0.2 does; both are printed.
 
 use std::sync::Arc;
 
@@ -171,4 +171,15 @@ fn rapier_backend_tracks_the_ode() {
         spec.file.plant.substeps.get_ref(),
         err_rapier.map(|e| format!("{e:.3e}"))
     );
+    // Semi-implicit Euler is first order: at 40 substeps (h = 5 ms) it beats
+    // Gymnasium's single fourth-order step of 0.2 s on every state.
+    for i in 0..4 {
+        assert!(
+            err_rapier[i] <= err_gym[i],
+            "state {i}: rapier {} > Gymnasium RK4 {}",
+            err_rapier[i],
+            err_gym[i]
+        );
+    }
+    assert!(rms_r <= rms_g);
 }

@@ -66,7 +66,10 @@ pub fn run(a: TrainArgs, given: &[String]) -> anyhow::Result<()> {
                 serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
             (rc.train, rc.noise)
         }
-        None => (a.config.clone(), a.faults.to_config()?),
+        None => (
+            with_plant_defaults(&a.config, given)?,
+            a.faults.to_config()?,
+        ),
     };
     cfg.validate()?;
     let spec = Arc::new(spec::resolve(&cfg.plant)?);
@@ -222,4 +225,17 @@ impl Observer for Progress {
             .set_message(format!("return {:.0}, MA(10) {ma:.1}", row.ret));
         self.bar.inc(1);
     }
+}
+
+/// Applies the plant file's `[defaults.train]` to every option not given on the command line.
+fn with_plant_defaults(cfg: &TrainConfig, given: &[String]) -> anyhow::Result<TrainConfig> {
+    let spec = spec::resolve(&cfg.plant)?;
+    let Some(defaults) = crate::matrix::plant_train_defaults(&spec) else {
+        return Ok(cfg.clone());
+    };
+    let over: toml::Table = defaults
+        .into_iter()
+        .filter(|(k, _)| !given.contains(k))
+        .collect();
+    crate::matrix::apply_overrides(cfg, &over, &format!("{} [defaults.train]", spec.source))
 }

@@ -148,7 +148,11 @@ pub struct Env {
     rng_init: Rng,
     rng_obs: Rng,
     rng_process: Rng,
+    /// Sensor-dropout draws.
     rng_faults: Rng,
+    /// Actuator-dropout draws: a stream of its own, so that switching actuator
+    /// dropout on does not move which observations the sensor drops.
+    rng_actuator: Rng,
     /// Termination signals resolved to (state index | body point).
     terminations: Vec<(Signal, f64, f64)>,
     poses: Vec<[f64; 3]>,
@@ -270,6 +274,7 @@ impl Env {
             rng_obs: rng::stream(0, "obs-noise"),
             rng_process: rng::stream(0, "process-noise"),
             rng_faults: rng::stream(0, "faults"),
+            rng_actuator: rng::stream(0, "actuator-faults"),
             terminations,
             poses: Vec::new(),
             spec,
@@ -352,6 +357,7 @@ impl Env {
         self.rng_obs = rng::stream(seed, "obs-noise");
         self.rng_process = rng::stream(seed, "process-noise");
         self.rng_faults = rng::stream(seed, "faults");
+        self.rng_actuator = rng::stream(seed, "actuator-faults");
     }
 
     fn start(&mut self, x0: &[f64]) {
@@ -413,7 +419,7 @@ impl Env {
         let cfg = &self.noise.cfg;
         let mut applied = action;
         if cfg.actuator_dropout > 0.0
-            && rng::uniform(&mut self.rng_faults, 0.0, 1.0) < cfg.actuator_dropout
+            && rng::uniform(&mut self.rng_actuator, 0.0, 1.0) < cfg.actuator_dropout
         {
             applied = match cfg.dropout_fallback {
                 DropoutFallback::Noop => self.noop_action,
