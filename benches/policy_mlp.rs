@@ -16,9 +16,13 @@ use cpsbench::rng;
 
 fn bench(c: &mut Criterion) {
     let mut r = rng::stream(7, "bench-obs");
-    let obs: Vec<Vec<f64>> = (0..64).map(|_| (0..4).map(|_| rng::uniform(&mut r, -1.0, 1.0)).collect()).collect();
+    let obs: Vec<Vec<f64>> = (0..64)
+        .map(|_| (0..4).map(|_| rng::uniform(&mut r, -1.0, 1.0)).collect())
+        .collect();
     let mut g = c.benchmark_group("mlp");
-    g.measurement_time(Duration::from_millis(800)).warm_up_time(Duration::from_millis(200)).sample_size(30);
+    g.measurement_time(Duration::from_millis(800))
+        .warm_up_time(Duration::from_millis(200))
+        .sample_size(30);
     for h in [32usize, 64, 128] {
         let mut p = Mlp::new(4, h, 2, &mut rng::stream(0, "bench-init"));
         let mut logits = [0.0; 2];

@@ -12,6 +12,7 @@ use std::sync::Arc;
 use serde::{Deserialize, Serialize};
 
 use crate::noise::NoiseConfig;
+use crate::plant::spec::SuccessRule;
 use crate::plant::{Backend, Env, PlantSpec};
 use crate::policy::{self, Policy};
 use crate::rng;
@@ -27,7 +28,8 @@ pub struct EvalSummary {
     pub mean_return: f64,
     /// Standard deviation of the episodic return (population).
     pub std_return: f64,
-    /// Fraction of episodes that reached the horizon without terminating.
+    /// Fraction of successful episodes: reached the horizon without terminating,
+    /// or, for plants with `success = "reach"`, reached the goal.
     pub success_rate: f64,
     /// Mean episode length in steps.
     pub mean_length: f64,
@@ -65,6 +67,8 @@ pub struct EvalEpisode {
     pub terminated: bool,
     /// Ended by the horizon.
     pub truncated: bool,
+    /// Ended because the state diverged (NaN/inf).
+    pub diverged: bool,
 }
 
 /// Runs evaluation episode `e` of (`seed`, `sigma_index`) on `env`.
@@ -114,6 +118,7 @@ pub fn evaluate_episode(
                 length,
                 terminated: st.terminated,
                 truncated: st.truncated,
+                diverged: st.diverged,
             });
         }
     }
@@ -150,7 +155,11 @@ pub fn evaluate(
             None => None,
         };
         let r = evaluate_episode(policy, &mut env, seed, sigma_index, e, greedy, h)?;
-        if !r.terminated {
+        let ok = match spec.file.plant.success {
+            SuccessRule::Survive => !r.terminated,
+            SuccessRule::Reach => r.terminated && !r.diverged,
+        };
+        if ok {
             successes += 1;
         }
         returns.push(r.ret);

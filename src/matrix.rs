@@ -868,7 +868,10 @@ pub fn text_summary(m: &Matrix, out: &Path) -> anyhow::Result<String> {
             for sg in &m.eval_noise {
                 match by.get(&(pname.clone(), a.clone(), fmt_f64(*sg))) {
                     Some(v) => {
-                        let (mu, sd) = (crate::report::stats::mean(v), crate::report::stats::sample_std(v).unwrap_or(0.0));
+                        let (mu, sd) = (
+                            crate::report::stats::mean(v),
+                            crate::report::stats::sample_std(v).unwrap_or(0.0),
+                        );
                         let _ = write!(s, " {:>16}", format!("{mu:.1} ± {sd:.1}"));
                     }
                     None => {

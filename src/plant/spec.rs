@@ -50,6 +50,22 @@ pub struct PlantSection {
     /// Name of a closed-form reference model of the same plant (`--backend reference`).
     #[serde(default)]
     pub reference: Option<String>,
+    /// What counts as a successful episode in evaluation: `survive` (reach the
+    /// horizon without terminating: balancing tasks) or `reach` (terminate by
+    /// reaching the goal: Acrobot, MountainCar).
+    #[serde(default)]
+    pub success: SuccessRule,
+}
+
+/// How evaluation decides that an episode succeeded.
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum SuccessRule {
+    /// Reached the horizon without a termination.
+    #[default]
+    Survive,
+    /// Terminated (the goal condition) before the horizon, without diverging.
+    Reach,
 }
 
 fn spanned_default<T: Default>() -> Spanned<T> {
