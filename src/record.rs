@@ -24,14 +24,17 @@
 //! not, so the learning curve and the recorded episodes share one axis.
 //!
 //! ## Cost
-//! Per step the recorder only copies numbers into buffers; each episode is sent
-//! as a handful of columnar chunks when it ends, and the file is encoded once
-//! at the end and written atomically. Recording reads the environment and never
-//! draws from a random stream, so results are bit-identical with and without it.
+//! Per step the recorder only copies numbers into buffers. When the file is
+//! finished, every entity becomes one columnar chunk holding all its frames,
+//! built on the calling thread (no `RecordingStream`, no batcher threads), and
+//! the file is encoded once and written atomically. Recording reads the
+//! environment and never draws from a random stream, so results are
+//! bit-identical with and without it.
 
 mod layout;
 mod recorder;
 mod scene;
+mod store;
 mod train;
 
 pub use recorder::Recorder;

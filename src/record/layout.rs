@@ -1,27 +1,31 @@
-//! The blueprint sent inside every recording, so the viewer opens on a
-//! sensible layout: the plant large on top, the time series in a grid below.
+//! The blueprint written at the start of every recording, so the viewer opens
+//! on a sensible layout: the plant large on top, the time series in a grid below.
 //!
-//! Rerun's Rust blueprint API cannot yet set view properties such as a 2D
-//! view's visual bounds (its docs carry a TODO for it), and without them the
-//! viewer fits the view to the first frame and cuts the plant off as soon as it
-//! moves. So the blueprint is built with the API, captured as messages, and the
-//! properties are appended to the same blueprint store, at the paths the Python
-//! SDK uses (`view/<id>/<Archetype>`), before the activation command.
+//! It is written as blueprint chunks directly, at the entity paths the Rerun
+//! SDKs use (`view/<id>`, `view/<id>/ViewContents`, `view/<id>/<Property>`,
+//! `container/<id>`, `viewport`, the panels), because the Rust blueprint API
+//! cannot yet set view properties: without the 2D view's `VisualBounds2D` the
+//! viewer fits the view to the first frame and cuts the plant off as soon as
+//! it moves.
 
-use rerun::blueprint::components::{PanelState, TextLogColumn};
+use rerun::blueprint::components::{
+    ColumnShare, ContainerKind, GridColumns, IncludedContent, PanelState, QueryExpression,
+    RootContainer, RowShare, TextLogColumn, ViewClass,
+};
 use rerun::blueprint::datatypes::{TextLogColumn as Column, TextLogColumnKind};
-use rerun::blueprint::{
-    Blueprint, BlueprintActivation, BlueprintPanel, ContainerLike, Grid, Horizontal,
-    SelectionPanel, Spatial2DView, TextLogView, TimePanel, TimeSeriesView, Vertical,
-};
-use rerun::datatypes::{Range2D, TimeInt, TimeRange, TimeRangeBoundary};
+use rerun::components::Name;
+use rerun::datatypes::{Float32, Range2D, TimeInt, TimeRange, TimeRangeBoundary, UInt32, Uuid};
 use rerun::external::re_sdk_types::blueprint::archetypes::{
-    TextLogColumns, TimeAxis, VisualBounds2D,
+    ContainerBlueprint, PanelBlueprint, TextLogColumns, TimeAxis, TimePanelBlueprint,
+    ViewBlueprint, ViewContents, ViewportBlueprint, VisualBounds2D,
 };
-use rerun::log::LogMsg;
-use rerun::{AsComponents, EntityPath, RecordingStreamBuilder, StoreKind};
+use rerun::external::re_sdk_types::blueprint::components::{Fps, TimelineName};
+use rerun::log::{LogMsg, RowId};
+use rerun::time::{TimePoint, Timeline};
+use rerun::{AsComponents, EntityPath, StoreKind};
 
 use super::scene::Bounds;
+use super::store::Store;
 
 /// What the recording contains, as far as the layout cares.
 #[derive(Debug, Clone)]
@@ -42,181 +46,276 @@ pub(super) struct Layout {
     pub dt: f64,
 }
 
-/// View properties to append: (view path, property name, value).
-type Props = Vec<(EntityPath, &'static str, Box<dyn AsComponents>)>;
+/// A view or container of the layout tree.
+enum Node {
+    View {
+        id: [u8; 16],
+        class: &'static str,
+        name: String,
+        origin: String,
+        contents: Vec<String>,
+        props: Vec<(&'static str, Box<dyn AsComponents>)>,
+    },
+    Container {
+        id: [u8; 16],
+        kind: ContainerKind,
+        children: Vec<Node>,
+        shares: Vec<f32>,
+        grid_columns: Option<u32>,
+    },
+}
 
-/// Converts a view into a layout item and returns the path its properties live under.
-fn item(view: impl Into<ContainerLike>) -> (ContainerLike, EntityPath) {
-    let c = view.into();
-    let p = match &c {
-        ContainerLike::View(v) => v.blueprint_path(),
-        _ => unreachable!("views convert to ContainerLike::View"),
-    };
-    (c, p)
+fn new_id() -> [u8; 16] {
+    RowId::new().as_tuid().as_bytes()
+}
+
+fn hyphenated(b: &[u8; 16]) -> String {
+    let h: String = b.iter().map(|x| format!("{x:02x}")).collect();
+    format!(
+        "{}-{}-{}-{}-{}",
+        &h[0..8],
+        &h[8..12],
+        &h[12..16],
+        &h[16..20],
+        &h[20..32]
+    )
+}
+
+fn view(class: &'static str, name: &str, origin: &str, contents: &[&str]) -> Node {
+    Node::View {
+        id: new_id(),
+        class,
+        name: name.into(),
+        origin: origin.into(),
+        contents: contents.iter().map(|c| c.to_string()).collect(),
+        props: Vec::new(),
+    }
+}
+
+fn container(kind: ContainerKind, children: Vec<Node>, shares: &[f32]) -> Node {
+    Node::Container {
+        id: new_id(),
+        kind,
+        children,
+        shares: shares.to_vec(),
+        grid_columns: None,
+    }
+}
+
+fn grid(children: Vec<Node>, columns: u32) -> Node {
+    Node::Container {
+        id: new_id(),
+        kind: ContainerKind::Grid,
+        children,
+        shares: Vec::new(),
+        grid_columns: Some(columns),
+    }
+}
+
+impl Node {
+    fn path(&self) -> String {
+        match self {
+            Node::View { id, .. } => format!("view/{}", hyphenated(id)),
+            Node::Container { id, .. } => format!("container/{}", hyphenated(id)),
+        }
+    }
+
+    fn with_prop(mut self, name: &'static str, value: impl AsComponents + 'static) -> Self {
+        if let Node::View { props, .. } = &mut self {
+            props.push((name, Box::new(value)));
+        }
+        self
+    }
+
+    fn log(&self, bp: &mut Store, t: &TimePoint) -> anyhow::Result<()> {
+        let path = self.path();
+        match self {
+            Node::View {
+                class,
+                name,
+                origin,
+                contents,
+                props,
+                ..
+            } => {
+                let q =
+                    ViewContents::new(contents.iter().map(|c| QueryExpression(c.clone().into())));
+                bp.rows(format!("{path}/ViewContents"), [(t.clone(), &q as _)])?;
+                let v = ViewBlueprint::new(ViewClass((*class).into()))
+                    .with_display_name(Name(name.clone().into()))
+                    .with_space_origin(origin.clone());
+                bp.rows(path.clone(), [(t.clone(), &v as _)])?;
+                for (prop, value) in props {
+                    bp.rows(format!("{path}/{prop}"), [(t.clone(), value.as_ref())])?;
+                }
+            }
+            Node::Container {
+                kind,
+                children,
+                shares,
+                grid_columns,
+                ..
+            } => {
+                for c in children {
+                    c.log(bp, t)?;
+                }
+                let mut c = ContainerBlueprint::new(*kind)
+                    .with_contents(children.iter().map(|c| IncludedContent(c.path().into())));
+                if !shares.is_empty() {
+                    c = match kind {
+                        ContainerKind::Horizontal => {
+                            c.with_col_shares(shares.iter().map(|s| ColumnShare(Float32(*s))))
+                        }
+                        _ => c.with_row_shares(shares.iter().map(|s| RowShare(Float32(*s)))),
+                    };
+                }
+                if let Some(n) = grid_columns {
+                    c = c.with_grid_columns(GridColumns(UInt32(*n)));
+                }
+                bp.rows(path, [(t.clone(), &c as _)])?;
+            }
+        }
+        Ok(())
+    }
 }
 
 /// A per-step series view. In a training recording the recorded episodes sit
 /// far apart on `step`, so these views show a window around the time cursor.
-fn step_series(
-    props: &mut Props,
-    training: bool,
-    view: TimeSeriesView,
-) -> ContainerLike {
-    let (c, p) = item(view);
-    if training {
-        props.push((
-            p,
-            "TimeAxis",
-            Box::new(TimeAxis::new().with_view_range(TimeRange {
-                start: TimeRangeBoundary::CursorRelative(TimeInt(-300)),
-                end: TimeRangeBoundary::CursorRelative(TimeInt(300)),
-            })),
-        ));
+fn step_series(training: bool, name: &str, origin: &str, contents: &[&str]) -> Node {
+    let v = view("TimeSeries", name, origin, contents);
+    if !training {
+        return v;
     }
-    c
+    v.with_prop(
+        "TimeAxis",
+        TimeAxis::new().with_view_range(TimeRange {
+            start: TimeRangeBoundary::CursorRelative(TimeInt(-300)),
+            end: TimeRangeBoundary::CursorRelative(TimeInt(300)),
+        }),
+    )
 }
 
-/// The blueprint messages for `layout`, to be written before the recording data.
+/// The blueprint store for `layout`, activated: to be written before the recording data.
 pub(super) fn messages(app_id: &'static str, layout: &Layout) -> anyhow::Result<Vec<LogMsg>> {
-    let mut props: Props = Vec::new();
-    let t = layout.training;
-    let (plant, plant_view) = item(
-        Spatial2DView::new("plant")
-            .with_origin("/")
-            .with_contents(["/plant/**"]),
-    );
+    let tr = layout.training;
     // The plant entity mirrors y, so the view's y range is the negated world range.
     let b = layout.bounds;
-    props.push((
-        plant_view,
+    let plant = view("2D", "plant", "/", &["/plant/**"]).with_prop(
         "VisualBounds2D",
-        Box::new(VisualBounds2D::new(Range2D {
+        VisualBounds2D::new(Range2D {
             x_range: [b.min[0], b.max[0]].into(),
             y_range: [-b.max[1], -b.min[1]].into(),
-        })),
-    ));
-
-    let series = |title: &str, origin: &str| TimeSeriesView::new(title).with_origin(origin);
-    let mut grid: Vec<ContainerLike> = Vec::new();
+        }),
+    );
+    let mut cells: Vec<Node> = Vec::new();
     for (title, p) in &layout.states {
-        grid.push(step_series(&mut props, t, series(title, &p.to_string())));
+        let origin = p.to_string();
+        cells.push(step_series(tr, title, &origin, &["$origin/**"]));
     }
     if layout.has_obs {
-        grid.push(step_series(&mut props, t, series("other observations", "/obs")));
+        cells.push(step_series(
+            tr,
+            "other observations",
+            "/obs",
+            &["$origin/**"],
+        ));
     }
-    let action = if layout.has_probs {
-        TimeSeriesView::new("action, π(a|s)").with_contents(["/action", "/action_prob/**"])
+    cells.push(if layout.has_probs {
+        step_series(tr, "action, π(a|s)", "/", &["/action", "/action_prob/**"])
     } else {
-        series("action", "/action")
-    };
-    grid.push(step_series(&mut props, t, action));
-    grid.push(step_series(&mut props, t, series("reward", "/reward")));
-    grid.push(step_series(
-        &mut props,
-        t,
-        series("return (cumulative)", "/return"),
+        step_series(tr, "action", "/action", &["$origin/**"])
+    });
+    cells.push(step_series(tr, "reward", "/reward", &["$origin/**"]));
+    cells.push(step_series(
+        tr,
+        "return (cumulative)",
+        "/return",
+        &["$origin/**"],
     ));
     if layout.has_readout {
-        grid.push(step_series(&mut props, t, series("VQC readout", "/readout")));
+        cells.push(step_series(tr, "VQC readout", "/readout", &["$origin/**"]));
     }
-    let (log, log_view) = item(TextLogView::new("episodes").with_origin("/log"));
     let column = |kind, visible: bool| {
         TextLogColumn(Column {
             visible: visible.into(),
             kind,
         })
     };
-    props.push((
-        log_view,
+    let log = view("TextLog", "episodes", "/log", &["$origin/**"]).with_prop(
         "TextLogColumns",
-        Box::new(TextLogColumns::new().with_text_log_columns([
+        TextLogColumns::new().with_text_log_columns([
             column(TextLogColumnKind::EntityPath, false),
             column(TextLogColumnKind::LogLevel, false),
             column(TextLogColumnKind::Body, true),
-        ])),
-    ));
-
-    let root: ContainerLike = if t {
-        let curves = Grid::new([
-            TimeSeriesView::new("return per episode, MA(10)")
-                .with_contents(["/train/return", "/train/return_ma10"])
-                .into(),
-            series("loss", "/train/loss").into(),
-            series("gradient norm (before clipping)", "/train/grad_norm").into(),
-            series("learning rate", "/train/lr").into(),
-        ])
-        .with_grid_columns(2);
-        grid.push(log);
-        Vertical::new([
-            Horizontal::new([plant, curves.into()])
-                .with_column_shares([3.0, 2.0])
-                .into(),
-            Grid::new(grid).with_grid_columns(4).into(),
-        ])
-        .with_row_shares([3.0, 2.0])
-        .into()
-    } else {
-        Vertical::new([
-            Horizontal::new([plant, log])
-                .with_column_shares([3.0, 1.0])
-                .into(),
-            Grid::new(grid).with_grid_columns(4).into(),
-        ])
-        .with_row_shares([3.0, 2.0])
-        .into()
-    };
-    let bp = Blueprint::new(root)
-        .with_blueprint_panel(BlueprintPanel::new().with_state(PanelState::Collapsed))
-        .with_selection_panel(SelectionPanel::new().with_state(PanelState::Collapsed))
-        .with_time_panel(
-            TimePanel::new()
-                .with_timeline("step")
-                .with_fps(1.0 / layout.dt)
-                .with_state(PanelState::Collapsed),
-        );
-
-    // Capture the blueprint's messages through a throwaway in-memory stream.
-    let (tmp, storage) = RecordingStreamBuilder::new(app_id)
-        .send_properties(false)
-        .memory()?;
-    bp.send(
-        &tmp,
-        BlueprintActivation {
-            make_active: true,
-            make_default: true,
-        },
-    )?;
-    let mut body = Vec::new();
-    let mut activation = None;
-    for m in storage.take() {
-        match m {
-            LogMsg::BlueprintActivationCommand(_) => activation = Some(m),
-            m if m.store_id().kind() == StoreKind::Blueprint => body.push(m),
-            _ => {}
-        }
-    }
-    drop(tmp);
-    let Some(activation) = activation else {
-        anyhow::bail!("the Rerun blueprint API produced no activation command");
-    };
-
-    // Append the view properties to the same blueprint store.
-    let (extra, storage) = RecordingStreamBuilder::from_store_id(activation.store_id())
-        .send_properties(false)
-        .memory()?;
-    extra.set_log_time_enabled(false);
-    extra.set_log_tick_enabled(false);
-    extra.set_time_sequence("blueprint", 0);
-    for (view, name, value) in &props {
-        extra.log(format!("{view}/{name}"), value.as_ref())?;
-    }
-    body.extend(
-        storage
-            .take()
-            .into_iter()
-            .filter(|m| !matches!(m, LogMsg::SetStoreInfo(_))),
+        ]),
     );
-    drop(extra);
-    body.push(activation);
-    Ok(body)
+    let root = if tr {
+        let curves = grid(
+            vec![
+                view(
+                    "TimeSeries",
+                    "return per episode, MA(10)",
+                    "/",
+                    &["/train/return", "/train/return_ma10"],
+                ),
+                view("TimeSeries", "loss", "/train/loss", &["$origin/**"]),
+                view(
+                    "TimeSeries",
+                    "gradient norm (before clipping)",
+                    "/train/grad_norm",
+                    &["$origin/**"],
+                ),
+                view("TimeSeries", "learning rate", "/train/lr", &["$origin/**"]),
+            ],
+            2,
+        );
+        cells.push(log);
+        container(
+            ContainerKind::Vertical,
+            vec![
+                container(ContainerKind::Horizontal, vec![plant, curves], &[3.0, 2.0]),
+                grid(cells, 4),
+            ],
+            &[3.0, 2.0],
+        )
+    } else {
+        container(
+            ContainerKind::Vertical,
+            vec![
+                container(ContainerKind::Horizontal, vec![plant, log], &[3.0, 1.0]),
+                grid(cells, 4),
+            ],
+            &[3.0, 2.0],
+        )
+    };
+
+    let mut bp = Store::new(StoreKind::Blueprint, app_id);
+    let t = TimePoint::default().with(Timeline::new_sequence("blueprint"), 0);
+    root.log(&mut bp, &t)?;
+    let Node::Container { id, .. } = &root else {
+        unreachable!("the root is a container")
+    };
+    let viewport = ViewportBlueprint::new().with_root_container(RootContainer(Uuid { bytes: *id }));
+    bp.rows("viewport", [(t.clone(), &viewport as _)])?;
+    let collapsed = PanelBlueprint::new().with_state(PanelState::Collapsed);
+    bp.rows("blueprint_panel", [(t.clone(), &collapsed as _)])?;
+    bp.rows("selection_panel", [(t.clone(), &collapsed as _)])?;
+    let time = TimePanelBlueprint::new()
+        .with_state(PanelState::Collapsed)
+        .with_timeline(TimelineName("step".into()))
+        .with_fps(Fps((1.0 / layout.dt).into()));
+    bp.rows("time_panel", [(t, &time as _)])?;
+    Ok(bp.into_messages(true))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ids_print_as_uuids() {
+        let s = hyphenated(&[0xab; 16]);
+        assert_eq!(s, "abababab-abab-abab-abab-abababababab");
+        assert_ne!(new_id(), new_id());
+    }
 }

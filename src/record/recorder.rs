@@ -5,13 +5,14 @@ use std::path::Path;
 use std::sync::Arc;
 
 use rerun::archetypes::{LineStrips2D, Points2D, Scalars, SeriesLines, TextLog, Transform3D};
-use rerun::components::{Color, InterpolationMode, Text, TextLogLevel};
+use rerun::components::{Color, InterpolationMode, Text, TextLogLevel, Timestamp};
 use rerun::datatypes::{Angle, RotationAxisAngle};
 use rerun::log::{LogMsg, TimeColumn};
-use rerun::sink::MemorySinkStorage;
-use rerun::{AnyValues, EntityPath, RecordingStream, RecordingStreamBuilder};
+use rerun::time::{Duration, TimePoint, Timeline};
+use rerun::{AnyValues, EntityPath, RecordingInfo, StoreKind};
 
 use super::scene::{Bounds, Scene};
+use super::store::Store;
 use super::{EpisodeStart, RecordMeta, layout, path};
 use crate::plant::spec::ObsFn;
 use crate::plant::{Backend, Env, PlantSpec};
@@ -96,6 +97,8 @@ struct Queued {
     readout: Vec<Vec<f64>>,
     /// One summary per episode, for the `episodes` property.
     summaries: Vec<[String; 9]>,
+    /// Text log lines: (time, text, level).
+    log: Vec<(TimePoint, String, &'static str)>,
 }
 
 /// Writes episodes of a plant into an in-memory Rerun recording, then to a file.
@@ -104,8 +107,7 @@ struct Queued {
 /// [`Recorder::step`] after the reset and after every env step, then
 /// [`Recorder::end_episode`]; finally [`Recorder::save`].
 pub struct Recorder {
-    rec: RecordingStream,
-    storage: MemorySinkStorage,
+    store: Store,
     app_id: &'static str,
     training: bool,
     spec: Arc<PlantSpec>,
@@ -150,12 +152,13 @@ impl Recorder {
         } else {
             meta.title.clone()
         };
-        let (rec, storage) = RecordingStreamBuilder::new(app_id)
-            .recording_name(title)
-            .memory()?;
-        // Only the timelines set here: no wall-clock `log_time` / `log_tick`.
-        rec.set_log_time_enabled(false);
-        rec.set_log_tick_enabled(false);
+        let mut store = Store::new(StoreKind::Recording, app_id);
+        store.log_static(
+            EntityPath::properties(),
+            &RecordingInfo::new()
+                .with_name(title)
+                .with_start_time(Timestamp::now()),
+        )?;
 
         let states = spec.state_names();
         let state_paths: Vec<(EntityPath, EntityPath)> = states
@@ -178,7 +181,7 @@ impl Recorder {
             .unzip();
 
         let scene = Scene::new(spec);
-        scene.log_static(&rec)?;
+        scene.log_static(&mut store)?;
         let mut bounds = Bounds::empty();
         scene.extend_bounds_fixed(&mut bounds);
 
@@ -201,11 +204,10 @@ impl Recorder {
                 props = props.with_component::<Text>(id, [v.as_str()]);
             }
         }
-        rec.send_property("cpsbench", &props)?;
+        store.property("cpsbench", &props)?;
 
         Ok(Recorder {
-            rec,
-            storage,
+            store,
             app_id,
             training,
             n_bodies: scene.bodies.len(),
@@ -298,8 +300,8 @@ impl Recorder {
         self.current.take()
     }
 
-    pub(crate) fn rec(&self) -> &RecordingStream {
-        &self.rec
+    pub(super) fn store_mut(&mut self) -> &mut Store {
+        &mut self.store
     }
 
     pub(crate) fn spec(&self) -> &Arc<PlantSpec> {
@@ -398,26 +400,25 @@ impl Recorder {
         );
     }
 
-    fn text(&self, step: i64, episode: i64, text: String, level: &str) {
-        self.rec.set_time_sequence("step", step);
-        self.rec
-            .set_duration_secs("sim_time", step as f64 * self.dt);
-        self.rec.set_time_sequence("episode", episode);
-        // Logging into a memory sink only fails on serialisation bugs; keep recording.
-        let _ = self.rec.log(
-            "log",
-            &TextLog::new(text).with_level(TextLogLevel::from(level)),
-        );
+    fn text(&mut self, step: i64, episode: i64, text: String, level: &'static str) {
+        let t = TimePoint::default()
+            .with(Timeline::new_sequence("step"), step)
+            .with(
+                Timeline::new_duration("sim_time"),
+                Duration::from_secs(step as f64 * self.dt),
+            )
+            .with(Timeline::new_sequence("episode"), episode);
+        self.queued.log.push((t, text, level));
     }
 
     /// Sends every queued frame: poses, joints and time series, one chunk per entity.
-    fn send_queued(&self) -> anyhow::Result<()> {
+    fn send_queued(&mut self) -> anyhow::Result<()> {
         let q = &self.queued;
         let frames = q.frames.len();
         if frames == 0 {
             return Ok(());
         }
-        let rec = &self.rec;
+        let rec = &mut self.store;
         let nb = self.n_bodies;
         let plant_t = q.frames.columns(self.dt);
         let pose = |t: usize, i: usize| q.poses[t * nb + i];
@@ -435,7 +436,7 @@ impl Recorder {
                     let a = Angle::from_radians(pose(t, i)[2] as f32);
                     RotationAxisAngle::new([0.0, 0.0, 1.0], a)
                 }));
-            rec.send_columns(
+            rec.columns(
                 path(&["plant", &body.name]),
                 plant_t.clone(),
                 tf.columns_of_unit_batches()?,
@@ -454,20 +455,21 @@ impl Recorder {
                 let lines = LineStrips2D::update_fields()
                     .with_strips(anchors.iter().map(|(a, c)| vec![f32p(*a), f32p(*c)]))
                     .columns_of_unit_batches()?;
-                rec.send_columns(p, plant_t.clone(), dots.chain(lines))?;
+                rec.columns(p, plant_t.clone(), dots.chain(lines))?;
             } else {
-                rec.send_columns(p, plant_t.clone(), dots)?;
+                rec.columns(p, plant_t.clone(), dots)?;
             }
         }
 
-        let scalars = |p: EntityPath, times: &[TimeColumn; 3], v: Vec<f64>| {
-            rec.send_columns(p, times.clone(), Scalars::new(v).columns_of_unit_batches()?)
+        let scalars = |rec: &mut Store, p: EntityPath, times: &[TimeColumn; 3], v: Vec<f64>| {
+            rec.columns(p, times.clone(), Scalars::new(v).columns_of_unit_batches()?)
         };
         let series_t = q.series.columns(self.dt);
         let rows = q.series.len();
         let n = self.state_paths.len();
         for (i, (p_true, _)) in self.state_paths.iter().enumerate() {
             scalars(
+                rec,
                 p_true.clone(),
                 &series_t,
                 (0..rows).map(|t| q.state[t * n + i]).collect(),
@@ -476,6 +478,7 @@ impl Recorder {
         let m = self.obs_paths.len();
         for (i, p) in self.obs_paths.iter().enumerate() {
             scalars(
+                rec,
                 p.clone(),
                 &series_t,
                 (0..rows).map(|t| q.obs[t * m + i]).collect(),
@@ -483,13 +486,14 @@ impl Recorder {
         }
         let acted_t = q.acted.columns(self.dt);
         let rows = q.acted.len();
-        scalars(path(&["action"]), &acted_t, q.actions.clone())?;
-        scalars(path(&["reward"]), &acted_t, q.rewards.clone())?;
-        scalars(path(&["return"]), &acted_t, q.returns.clone())?;
+        scalars(rec, path(&["action"]), &acted_t, q.actions.clone())?;
+        scalars(rec, path(&["reward"]), &acted_t, q.rewards.clone())?;
+        scalars(rec, path(&["return"]), &acted_t, q.returns.clone())?;
         if self.has_probs {
             let k = self.n_actions;
             for a in 0..k {
                 scalars(
+                    rec,
                     path(&["action_prob", &a.to_string()]),
                     &acted_t,
                     (0..rows).map(|t| q.probs[t * k + a]).collect(),
@@ -499,6 +503,7 @@ impl Recorder {
         if let Some(d) = self.readout_dim {
             for i in 0..d {
                 scalars(
+                    rec,
                     path(&["readout", &i.to_string()]),
                     &acted_t,
                     q.readout
@@ -528,24 +533,33 @@ impl Recorder {
                 q.summaries.iter().map(|s| s[c].clone()).collect::<Vec<_>>(),
             );
         }
-        rec.send_property("episodes", &props)?;
+        rec.property("episodes", &props)?;
+        let lines: Vec<(TimePoint, TextLog)> = q
+            .log
+            .iter()
+            .map(|(t, text, level)| {
+                (
+                    t.clone(),
+                    TextLog::new(text.as_str()).with_level(TextLogLevel::from(*level)),
+                )
+            })
+            .collect();
+        rec.rows(
+            "log",
+            lines
+                .iter()
+                .map(|(t, l)| (t.clone(), l as &dyn rerun::AsComponents)),
+        )?;
         Ok(())
     }
 
     /// Names and colours of the series (the viewer would otherwise pick
     /// colours from a hash of the path): true state blue, observation orange.
-    fn log_series_styles(&self) -> anyhow::Result<()> {
-        let style = |p: &EntityPath, name: &str, c: [u8; 3]| {
-            self.rec.log_static(
-                p.clone(),
-                &SeriesLines::new()
-                    .with_names([name])
-                    .with_colors([Color::from_rgb(c[0], c[1], c[2])]),
-            )
-        };
+    fn log_series_styles(&mut self) -> anyhow::Result<()> {
+        let mut styles: Vec<(EntityPath, String, [u8; 3])> = Vec::new();
         let (blue, orange) = ([90, 170, 255], [255, 150, 60]);
         for (name, (t, _)) in self.spec.state_names().iter().zip(&self.state_paths) {
-            style(t, &format!("{name} (true)"), blue)?;
+            styles.push((t.clone(), format!("{name} (true)"), blue));
         }
         for (i, o) in self.spec.file.observation.get_ref().iter().enumerate() {
             let name = if self.obs_extra[i] {
@@ -553,15 +567,8 @@ impl Recorder {
             } else {
                 format!("{} (observed)", o.name)
             };
-            style(&self.obs_paths[i], &name, orange)?;
+            styles.push((self.obs_paths[i].clone(), name, orange));
         }
-        self.rec.log_static(
-            "action",
-            &SeriesLines::new()
-                .with_names(["action"])
-                .with_colors([Color::from_rgb(230, 230, 230)])
-                .with_interpolation_mode(InterpolationMode::StepAfter),
-        )?;
         let palette = [
             [120, 200, 120],
             [200, 120, 200],
@@ -570,22 +577,37 @@ impl Recorder {
         ];
         if self.has_probs {
             for (a, act) in self.spec.file.actions.get_ref().iter().enumerate() {
-                style(
-                    &path(&["action_prob", &a.to_string()]),
-                    &format!("π({})", act.name),
+                styles.push((
+                    path(&["action_prob", &a.to_string()]),
+                    format!("π({})", act.name),
                     palette[a % palette.len()],
-                )?;
+                ));
             }
         }
-        style(&path(&["reward"]), "reward", [200, 200, 120])?;
-        style(&path(&["return"]), "return", [120, 220, 160])?;
+        styles.push((path(&["reward"]), "reward".into(), [200, 200, 120]));
+        styles.push((path(&["return"]), "return".into(), [120, 220, 160]));
         for i in 0..self.readout_dim.unwrap_or(0) {
-            style(
-                &path(&["readout", &i.to_string()]),
-                &format!("readout {i}"),
+            styles.push((
+                path(&["readout", &i.to_string()]),
+                format!("readout {i}"),
                 palette[i % palette.len()],
+            ));
+        }
+        for (p, name, c) in styles {
+            self.store.log_static(
+                p,
+                &SeriesLines::new()
+                    .with_names([name])
+                    .with_colors([Color::from_rgb(c[0], c[1], c[2])]),
             )?;
         }
+        self.store.log_static(
+            "action",
+            &SeriesLines::new()
+                .with_names(["action"])
+                .with_colors([Color::from_rgb(230, 230, 230)])
+                .with_interpolation_mode(InterpolationMode::StepAfter),
+        )?;
         Ok(())
     }
 
@@ -624,7 +646,7 @@ impl Recorder {
             dt: self.dt,
         };
         let mut msgs: Vec<LogMsg> = layout::messages(self.app_id, &layout)?;
-        msgs.extend(self.storage.take());
+        msgs.extend(self.store.into_messages(false));
         let bytes = rerun::external::re_log_encoding::Encoder::encode(
             msgs.iter().map(Ok::<_, rerun::log::ChunkError>),
         )?;

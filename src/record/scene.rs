@@ -11,15 +11,16 @@
 //! carries a static mirror transform (scale y by −1) so every child is logged
 //! in world coordinates with y up, as in the plant file.
 
+use rerun::AsComponents;
 use rerun::archetypes::{Boxes2D, LineStrips2D, Points2D, Transform3D};
 use rerun::components::{Color, DrawOrder, Radius};
 use rerun::datatypes::{Angle, RotationAxisAngle};
-use rerun::{AsComponents, RecordingStream};
 
 use crate::plant::PlantSpec;
 use crate::plant::spec::{BodyKind, JointKind, ShapeSpec};
 
 use super::path;
+use super::store::Store;
 
 /// Colours for bodies without a `color` in the plant file.
 const PALETTE: [[u8; 3]; 8] = [
@@ -94,9 +95,9 @@ impl Bounds {
         if !(p[0].is_finite() && p[1].is_finite()) {
             return;
         }
-        for k in 0..2 {
-            self.min[k] = self.min[k].min(p[k] - pad);
-            self.max[k] = self.max[k].max(p[k] + pad);
+        for (k, v) in p.into_iter().enumerate() {
+            self.min[k] = self.min[k].min(v - pad);
+            self.max[k] = self.max[k].max(v + pad);
         }
     }
     pub fn is_empty(&self) -> bool {
@@ -219,7 +220,7 @@ impl Scene {
     /// Logs everything that never changes: the y-up mirror, every shape in its
     /// body frame, the poses of fixed bodies and the joint markers' style.
     /// Each entity gets one call, hence one chunk: files stay small.
-    pub fn log_static(&self, rec: &RecordingStream) -> anyhow::Result<()> {
+    pub fn log_static(&self, rec: &mut Store) -> anyhow::Result<()> {
         rec.log_static("plant", &Transform3D::from_scale([1.0, -1.0, 1.0]))?;
         for (i, body) in self.bodies.iter().enumerate() {
             let mut parts = self.shape(body, 10.0 + 3.0 * i as f32);

@@ -94,18 +94,18 @@ impl TrainRecorder {
         })
     }
 
-    fn learning_curve(&self) -> anyhow::Result<()> {
+    fn learning_curve(&mut self) -> anyhow::Result<()> {
         if self.rows.is_empty() {
             return Ok(());
         }
-        let rec = self.rec.rec();
         let dt = self.rec.spec().dt();
         let times = [
             TimeColumn::new_sequence("step", self.rows.iter().map(|r| r.step)),
             TimeColumn::new_duration_secs("sim_time", self.rows.iter().map(|r| r.step as f64 * dt)),
             TimeColumn::new_sequence("episode", self.rows.iter().map(|r| r.episode)),
         ];
-        let series: [(&str, &str, [u8; 3], fn(&Row) -> f64); 5] = [
+        type Series = (&'static str, &'static str, [u8; 3], fn(&Row) -> f64);
+        let series: [Series; 5] = [
             ("return", "return", [150, 150, 150], |r| r.ret),
             ("return_ma10", "MA(10)", [90, 200, 255], |r| r.ma10),
             ("loss", "loss", [230, 150, 80], |r| r.loss),
@@ -114,13 +114,14 @@ impl TrainRecorder {
         ];
         for (name, label, c, get) in series {
             let p = path(&["train", name]);
+            let rec = self.rec.store_mut();
             rec.log_static(
                 p.clone(),
                 &SeriesLines::new()
                     .with_names([label])
                     .with_colors([Color::from_rgb(c[0], c[1], c[2])]),
             )?;
-            rec.send_columns(
+            rec.columns(
                 p,
                 times.clone(),
                 Scalars::new(self.rows.iter().map(get)).columns_of_unit_batches()?,
@@ -137,7 +138,7 @@ impl TrainRecorder {
     }
 
     /// Encodes the recording as `.rrd` bytes.
-    pub fn finish(self) -> anyhow::Result<Vec<u8>> {
+    pub fn finish(mut self) -> anyhow::Result<Vec<u8>> {
         self.learning_curve()?;
         self.rec.finish()
     }
