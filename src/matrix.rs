@@ -648,6 +648,9 @@ pub fn run_cell(m: &Matrix, cell: &Cell, out: &Path) -> anyhow::Result<(CellResu
     ))
 }
 
+/// Records, per σ, the best, worst and median evaluation episode of a cell into
+/// `eval_sigma<σ>.rrd` (re-running those episodes from their seeds), so a big
+/// matrix stays at a few hundred kB of recordings per cell and σ.
 fn record_cell(
     m: &Matrix,
     cell: &Cell,
@@ -656,10 +659,30 @@ fn record_cell(
     evals: &[eval::EvalSummary],
     dir: &Path,
 ) -> anyhow::Result<()> {
-    anyhow::bail!("TEMP: recordings land with the record module");
-    #[allow(unreachable_code)]
     for (j, r) in evals.iter().enumerate() {
-        let _ = (m, cell, spec, &policy, j, r, dir);
+        let picks = crate::record::best_worst_median_labeled(&r.returns);
+        let meta = crate::record::RecordMeta {
+            agent: cell.agent.clone(),
+            seed: cell.seed,
+            title: format!("{} at σ = {} (best, worst, median of {})", cell.key, r.sigma, r.episodes),
+            episode_labels: picks.iter().map(|(_, l)| l.clone()).collect(),
+            extra: vec![("cell".into(), cell.key.clone()), ("matrix".into(), m.name.clone())],
+        };
+        let episodes: Vec<usize> = picks.iter().map(|(i, _)| *i).collect();
+        let path = dir.join(format!("eval_sigma{}.rrd", r.sigma));
+        crate::record::record_eval_episodes(
+            &path,
+            policy,
+            spec,
+            cell.config.backend,
+            &NoiseConfig::default(),
+            r.sigma,
+            j,
+            cell.eval_seed,
+            m.greedy,
+            &episodes,
+            &meta,
+        )?;
     }
     Ok(())
 }
