@@ -511,40 +511,48 @@ pub fn run(m: &Matrix, opts: &RunOptions) -> anyhow::Result<RunSummary> {
     let errors = std::sync::Mutex::new(Vec::<String>::new());
     let times = std::sync::Mutex::new((0.0f64, 0.0f64));
     let finished = AtomicUsize::new(0);
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(opts.jobs.max(1))
-        .build()?;
-    pool.install(|| {
-        use rayon::prelude::*;
-        todo.par_iter()
-            .for_each(|cell| match run_cell(m, cell, &opts.out) {
-                Ok((res, tsec, esec)) => {
-                    let r0 = &res.evals[0];
-                    {
-                        let mut b = best.lock().expect("lock");
-                        if r0.mean_return > b.0 {
-                            *b = (
-                                r0.mean_return,
-                                format!("best {} {:.1} (σ={})", cell.key, r0.mean_return, r0.sigma),
-                            );
-                        }
-                        bar.set_message(b.1.clone());
-                    }
-                    let mut t = times.lock().expect("lock");
-                    t.0 += tsec;
-                    t.1 += esec;
-                    finished.fetch_add(1, Ordering::Relaxed);
-                    bar.inc(1);
+    // A shared queue instead of a recursive split: each worker takes the next
+    // cell as soon as it is free, so uneven cells (a 500-step MLP evaluation vs
+    // a 10-step VQC one) balance out. Order never affects results.
+    let next = AtomicUsize::new(0);
+    let run_one = |cell: &Cell| match run_cell(m, cell, &opts.out) {
+        Ok((res, tsec, esec)) => {
+            let r0 = &res.evals[0];
+            {
+                let mut b = best.lock().expect("lock");
+                if r0.mean_return > b.0 {
+                    *b = (
+                        r0.mean_return,
+                        format!("best {} {:.1} (σ={})", cell.key, r0.mean_return, r0.sigma),
+                    );
                 }
-                Err(e) => {
-                    bar.println(format!("cell {} failed: {e:#}", cell.key));
-                    errors
-                        .lock()
-                        .expect("lock")
-                        .push(format!("{}: {e:#}", cell.key));
-                    bar.inc(1);
+                bar.set_message(b.1.clone());
+            }
+            let mut t = times.lock().expect("lock");
+            t.0 += tsec;
+            t.1 += esec;
+            finished.fetch_add(1, Ordering::Relaxed);
+            bar.inc(1);
+        }
+        Err(e) => {
+            bar.println(format!("cell {} failed: {e:#}", cell.key));
+            errors
+                .lock()
+                .expect("lock")
+                .push(format!("{}: {e:#}", cell.key));
+            bar.inc(1);
+        }
+    };
+    std::thread::scope(|scope| {
+        for _ in 0..opts.jobs.max(1).min(todo.len().max(1)) {
+            scope.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(cell) = todo.get(i) else { break };
+                    run_one(cell);
                 }
             });
+        }
     });
     bar.finish_and_clear();
     let errors = errors.into_inner().expect("lock");
@@ -664,9 +672,15 @@ fn record_cell(
         let meta = crate::record::RecordMeta {
             agent: cell.agent.clone(),
             seed: cell.seed,
-            title: format!("{} at σ = {} (best, worst, median of {})", cell.key, r.sigma, r.episodes),
+            title: format!(
+                "{} at σ = {} (best, worst, median of {})",
+                cell.key, r.sigma, r.episodes
+            ),
             episode_labels: picks.iter().map(|(_, l)| l.clone()).collect(),
-            extra: vec![("cell".into(), cell.key.clone()), ("matrix".into(), m.name.clone())],
+            extra: vec![
+                ("cell".into(), cell.key.clone()),
+                ("matrix".into(), m.name.clone()),
+            ],
         };
         let episodes: Vec<usize> = picks.iter().map(|(i, _)| *i).collect();
         let path = dir.join(format!("eval_sigma{}.rrd", r.sigma));
