@@ -91,13 +91,13 @@ pub struct TrainConfig {
     #[arg(long, default_value_t = 400)]
     pub episodes: usize,
     /// Adam learning rate.
-    #[arg(long, default_value_t = 0.005)]
+    #[arg(long, default_value_t = 0.005, allow_negative_numbers = true)]
     pub lr: f64,
     /// Exponential learning-rate decay per episode: lr_e = lr · decay^e.
-    #[arg(long, default_value_t = 0.993)]
+    #[arg(long, default_value_t = 0.993, allow_negative_numbers = true)]
     pub lr_decay: f64,
     /// Discount factor γ.
-    #[arg(long, default_value_t = 0.99)]
+    #[arg(long, default_value_t = 0.99, allow_negative_numbers = true)]
     pub gamma: f64,
     /// Baseline bₜ: none, mean (of the batch's returns), or value (learned V(s)).
     #[arg(long, value_enum, default_value_t = Baseline::Value)]
@@ -106,13 +106,13 @@ pub struct TrainConfig {
     #[arg(long, default_value_t = true, action = clap::ArgAction::Set, value_name = "BOOL")]
     pub normalize_advantages: bool,
     /// Entropy bonus weight β.
-    #[arg(long, default_value_t = 0.01)]
+    #[arg(long, default_value_t = 0.01, allow_negative_numbers = true)]
     pub entropy: f64,
     /// L2 penalty λ on all policy parameters.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub l2: f64,
     /// Global gradient-norm clipping threshold τ.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     pub clip: f64,
     /// Episodes per policy update (N in eq. 13).
     #[arg(long, default_value_t = 1)]
@@ -121,7 +121,7 @@ pub struct TrainConfig {
     #[arg(long, default_value_t = 64)]
     pub hidden: usize,
     /// Learning rate of the value baseline.
-    #[arg(long, default_value_t = 0.01)]
+    #[arg(long, default_value_t = 0.01, allow_negative_numbers = true)]
     pub value_lr: f64,
     /// VQC depth L.
     #[arg(long, default_value_t = 3)]
@@ -137,7 +137,7 @@ pub struct TrainConfig {
     #[arg(long)]
     pub input_scaling: bool,
     /// VQC encoding scale κ (eq. 16: s̃ = clip(s, ±s_max)·κπ/s_max).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     pub kappa: f64,
     /// VQC clipping bound s_max of eq. 16: one value for every dimension (the paper's scalar),
     /// a comma list per dimension, or `plant` for each observation's natural scale from the plant
@@ -145,7 +145,7 @@ pub struct TrainConfig {
     #[arg(long, value_name = "S[,S...]|plant")]
     pub s_max: Option<String>,
     /// VQC readout noise σ_z (eq. 10) added to ⟨O⟩ while acting.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub shot_noise: f64,
     /// VQC finite-shot estimate of ⟨O⟩ with this many shots while acting.
     #[arg(long)]
@@ -155,7 +155,7 @@ pub struct TrainConfig {
     #[serde(with = "grad_serde")]
     pub grad: GradArg,
     /// Training-time observation noise σ (ε ~ N(0, σ²I)).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub noise: f64,
     /// Seed of the run (policy init, episode starts, action sampling, noise).
     #[arg(long, default_value_t = 0)]
