@@ -89,7 +89,7 @@ impl NoiseConfig {
             }
         }
         if let Some(s) = self.actuator_saturation
-            && !(s > 0.0)
+            && (s.is_nan() || s <= 0.0)
         {
             anyhow::bail!("--actuator-saturation must be positive, got {s}");
         }

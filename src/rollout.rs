@@ -135,6 +135,7 @@ impl Dump {
         h.push_str(",action,reward,terminated,truncated\n");
         Dump { text: h }
     }
+    #[allow(clippy::too_many_arguments)]
     fn row(
         &mut self,
         ep: usize,

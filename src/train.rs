@@ -581,6 +581,7 @@ pub fn train(
         let mut loss = 0.0;
         let inv_n = 1.0 / n as f64;
         for (tr, a_t) in batch.iter().zip(&adv) {
+            #[allow(clippy::needless_range_loop)] // t indexes five parallel per-step arrays
             for t in 0..tr.actions.len() {
                 let s = &tr.obs[t * d..(t + 1) * d];
                 // The parameters have not changed since the rollout: reuse its π(·|sₜ).

@@ -830,7 +830,7 @@ impl PlantSpec {
                     }
                 }
             };
-            if a.limit.is_some_and(|l| !(l > 0.0)) {
+            if a.limit.is_some_and(|l| l.is_nan() || l <= 0.0) {
                 return Err(self.err(
                     a.name.span(),
                     format!("field `limit` of actuator `{an}` must be positive"),

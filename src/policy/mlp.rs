@@ -175,7 +175,7 @@ fn has_avx2() -> bool {
 #[inline(always)]
 fn tanh_slice_body(z: &mut [f64]) {
     const LOG2E: f64 = std::f64::consts::LOG2_E;
-    const LN2_HI: f64 = 6.931_471_803_691_238_16e-1;
+    const LN2_HI: f64 = 6.931_471_803_691_238e-1;
     const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
     // 1.5·2^52: adding it rounds to an integer held in the low mantissa bits.
     const SHIFT: f64 = 6_755_399_441_055_744.0;
@@ -437,6 +437,7 @@ mod tests {
     }
 
     #[test]
+    #[allow(clippy::needless_range_loop)]
     fn backward_matches_finite_differences() {
         for (d, h, k) in [(4, 8, 2), (6, 5, 3), (2, 3, 1)] {
             let mut m = Mlp::new(d, h, k, &mut rng::stream(d as u64, "fd"));

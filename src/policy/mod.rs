@@ -166,6 +166,17 @@ pub fn grad_log_prob(policy: &mut dyn Policy, obs: &[f64], action: usize) -> Vec
     grad
 }
 
+/// Index of the largest probability (first on ties).
+pub fn argmax(v: &[f64]) -> usize {
+    let mut best = 0;
+    for (i, x) in v.iter().enumerate() {
+        if *x > v[best] {
+            best = i;
+        }
+    }
+    best
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -189,15 +200,4 @@ mod tests {
             assert!((fd - g[j]).abs() < 1e-8, "{j}: {fd} vs {}", g[j]);
         }
     }
-}
-
-/// Index of the largest probability (first on ties).
-pub fn argmax(v: &[f64]) -> usize {
-    let mut best = 0;
-    for (i, x) in v.iter().enumerate() {
-        if *x > v[best] {
-            best = i;
-        }
-    }
-    best
 }

@@ -45,7 +45,7 @@ pub fn to_bytes(policy: &dyn Policy, extra: &BTreeMap<String, String>) -> Vec<u8
     }
     // serde_json's Map is a BTreeMap (no preserve_order feature): keys are sorted.
     let mut h = serde_json::to_string(&serde_json::Value::Object(header)).expect("json");
-    while h.len() % 8 != 0 {
+    while !h.len().is_multiple_of(8) {
         h.push(' ');
     }
     let mut out = Vec::with_capacity(8 + h.len() + data.len());
