@@ -10,8 +10,25 @@ use std::path::Path;
 
 use anyhow::Context;
 
-/// Writes `bytes` to `path` atomically (temp file + fsync + rename).
+/// Writes `bytes` to `path` atomically (temp file + fsync + rename); paths
+/// that exist but are not plain regular files (symlinks, devices) are written through.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    // Standard output goes through this process's stdout handle, so it interleaves
+    // correctly with printed text whatever fd 1 is (terminal, pipe or file).
+    if path == Path::new("-") || path == Path::new("/dev/stdout") {
+        let mut out = std::io::stdout().lock();
+        out.write_all(bytes)?;
+        out.flush()?;
+        return Ok(());
+    }
+    // A symlink, device, FIFO or anything else that is not a plain regular file
+    // (`--dump /dev/stdout`) is written through: renaming over it would replace it.
+    if let Ok(meta) = std::fs::symlink_metadata(path)
+        && !meta.file_type().is_file()
+    {
+        return std::fs::write(path, bytes)
+            .with_context(|| format!("cannot write {}", path.display()));
+    }
     let dir = path
         .parent()
         .filter(|p| !p.as_os_str().is_empty())

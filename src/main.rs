@@ -7,5 +7,12 @@
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 fn main() {
+    // Die quietly on a closed pipe (`cpsbench plants | head`) like other Unix
+    // tools, instead of Rust's default of ignoring SIGPIPE and panicking in println!.
+    #[cfg(unix)]
+    // SAFETY: restoring the default disposition of a signal before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     std::process::exit(cpsbench::cli::main());
 }

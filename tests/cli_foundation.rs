@@ -240,3 +240,34 @@ fn every_subcommand_has_help() {
         assert!(h.contains(flag), "rollout --help lacks {flag}");
     }
 }
+
+#[test]
+fn a_closed_pipe_ends_the_process_quietly() {
+    use std::process::{Command, Stdio};
+    let mut child = Command::new(env!("CARGO_BIN_EXE_cpsbench"))
+        .args(["plants", "cartpole"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take()); // the reader goes away, like `| head`
+    let out = child.wait_with_output().unwrap();
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(!e.contains("panicked"), "{e}");
+}
+
+#[test]
+fn dumping_to_a_device_writes_through_it() {
+    // --dump /dev/stdout must stream to stdout, never replace the device node.
+    let o = cpsbench(&["rollout", "--episodes", "1", "--dump", "/dev/stdout"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stdout(&o).starts_with("episode,step,true_x"),
+        "{}",
+        stdout(&o)
+    );
+    assert!(
+        !std::fs::metadata("/dev/stdout").unwrap().is_file(),
+        "/dev/stdout was replaced by a file"
+    );
+}
