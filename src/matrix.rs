@@ -450,7 +450,13 @@ pub fn run(m: &Matrix, opts: &RunOptions) -> anyhow::Result<RunSummary> {
     if matrix_json.exists() {
         let old: Matrix = serde_json::from_str(&std::fs::read_to_string(&matrix_json)?)
             .with_context(|| format!("{} is not a matrix.json", matrix_json.display()))?;
-        if &old != m {
+        // A different matrix may only replace one that left no finished cells
+        // (e.g. a committed summary without its cells): results are never mixed.
+        let has_cells = old
+            .cells()
+            .map(|cs| cs.iter().any(|c| cell_complete(&opts.out, &c.key)))
+            .unwrap_or(true);
+        if &old != m && has_cells {
             anyhow::bail!(
                 "{} holds results of a different matrix; choose another --out (nothing was changed)",
                 opts.out.display()
