@@ -475,6 +475,8 @@ pub fn train(
     let mut dl = vec![0.0; k];
     let mut grad = vec![0.0; n_params];
     let cache_len = policy.cache_len();
+    // Value-baseline predictions and activations of the current batch.
+    let (mut value_pred, mut value_cache): (Vec<f64>, Vec<f64>) = (Vec::new(), Vec::new());
     let mut log = Vec::with_capacity(cfg.episodes);
     let start = Instant::now();
     let mut env_steps = 0usize;
@@ -551,21 +553,31 @@ pub fn train(
                     .collect()
             }
             Baseline::Value => {
+                // V(sₜ) once per step, keeping the activations: the value update
+                // below (same parameters) backpropagates from them.
                 let v = value.as_mut().expect("value net");
+                let vc = v.cache_len();
+                value_pred.clear();
+                value_cache.clear();
                 let mut out = [0.0];
-                batch
-                    .iter()
-                    .zip(&returns)
-                    .map(|(tr, g)| {
-                        g.iter()
-                            .enumerate()
-                            .map(|(t, gt)| {
-                                v.logits(&tr.obs[t * d..(t + 1) * d], None, &mut out);
-                                gt - out[0]
-                            })
-                            .collect()
-                    })
-                    .collect()
+                let mut adv = Vec::with_capacity(batch.len());
+                for (tr, g) in batch.iter().zip(&returns) {
+                    let mut a = Vec::with_capacity(g.len());
+                    for (t, gt) in g.iter().enumerate() {
+                        let c0 = value_cache.len();
+                        value_cache.resize(c0 + vc, 0.0);
+                        v.logits_cached(
+                            &tr.obs[t * d..(t + 1) * d],
+                            None,
+                            &mut out,
+                            &mut value_cache[c0..],
+                        );
+                        value_pred.push(out[0]);
+                        a.push(gt - out[0]);
+                    }
+                    adv.push(a);
+                }
+                adv
             }
         };
         if cfg.normalize_advantages {
@@ -621,13 +633,20 @@ pub fn train(
         // Value baseline: one MSE step on this batch's returns.
         if let (Some(v), Some(va)) = (value.as_mut(), value_adam.as_mut()) {
             let mut vg = vec![0.0; v.num_params()];
-            let mut out = [0.0];
+            let vc = v.cache_len();
             let count: usize = batch.iter().map(|t| t.actions.len()).sum();
+            let mut i = 0;
             for (tr, g) in batch.iter().zip(&returns) {
                 for (t, gt) in g.iter().enumerate() {
                     let s = &tr.obs[t * d..(t + 1) * d];
-                    v.logits(s, None, &mut out);
-                    v.backward(s, &[2.0 * (out[0] - gt) / count as f64], &mut vg);
+                    let cache = &value_cache[i * vc..(i + 1) * vc];
+                    v.backward_cached(
+                        s,
+                        cache,
+                        &[2.0 * (value_pred[i] - gt) / count as f64],
+                        &mut vg,
+                    );
+                    i += 1;
                 }
             }
             let vn = vg.iter().map(|x| x * x).sum::<f64>().sqrt();

@@ -280,10 +280,25 @@ fn bad_matrix_files_get_clear_errors() {
     let out = d.path().join("mixed");
     run_matrix("tests/matrices/small.toml", &out, &["--jobs", "2"]);
     let other = d.path().join("other.toml");
-    std::fs::write(&other, base.replace("eval_episodes = 4", "eval_episodes = 5")).unwrap();
-    let o = cpsbench(&["matrix", other.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet", "--resume"]);
+    std::fs::write(
+        &other,
+        base.replace("eval_episodes = 4", "eval_episodes = 5"),
+    )
+    .unwrap();
+    let o = cpsbench(&[
+        "matrix",
+        other.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--resume",
+    ]);
     assert_eq!(o.status.code(), Some(1));
-    assert!(stderr(&o).contains("holds results of a different matrix"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("holds results of a different matrix"),
+        "{}",
+        stderr(&o)
+    );
     // A bad shard.
     let o = cpsbench(&[
         "matrix",
