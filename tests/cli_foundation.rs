@@ -266,8 +266,10 @@ fn dumping_to_a_device_writes_through_it() {
         "{}",
         stdout(&o)
     );
+    // The node itself (not what it points to: the test's own stdout may be a file).
+    let node = std::fs::symlink_metadata("/dev/stdout").unwrap();
     assert!(
-        !std::fs::metadata("/dev/stdout").unwrap().is_file(),
-        "/dev/stdout was replaced by a file"
+        !node.file_type().is_file(),
+        "/dev/stdout was replaced by a regular file"
     );
 }
