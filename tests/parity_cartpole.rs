@@ -5,34 +5,19 @@
 //! (b) The rapier backend tracks the exact cart-pole ODE (RK4 at a fine step)
 //!     at least as closely as Gymnasium's explicit Euler does.
 
+mod common;
+use common::{floats, gym_fixture};
+
 use std::sync::Arc;
 
 use cpsbench::plant::rapier::RapierPlant;
 use cpsbench::plant::reference::CartPole;
 use cpsbench::plant::{Backend, Dynamics, Env, spec};
 use cpsbench::rng;
-use serde_json::Value;
-
-fn fixture(name: &str) -> Value {
-    let p = format!(
-        "{}/tests/fixtures/gymnasium/{name}",
-        env!("CARGO_MANIFEST_DIR")
-    );
-    let text = std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("missing fixture {p}: {e}"));
-    serde_json::from_str(&text).unwrap()
-}
-
-fn floats(v: &Value) -> Vec<f64> {
-    v.as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect()
-}
 
 #[test]
 fn reference_backend_reproduces_gymnasium_trajectories() {
-    let fx = fixture("cartpole_v1.json");
+    let fx = gym_fixture("cartpole_v1.json");
     let spec = Arc::new(spec::resolve("cartpole").unwrap());
     let mut env = Env::new(spec, Backend::Reference, &Default::default()).unwrap();
     let cases = fx["cases"].as_array().unwrap();

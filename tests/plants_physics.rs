@@ -13,6 +13,9 @@
 //!
 //! Every test prints its figure next to the tolerance it asserts.
 
+mod common;
+use common::{floats, gym_fixture};
+
 use std::f64::consts::PI;
 use std::sync::Arc;
 
@@ -21,15 +24,6 @@ use cpsbench::plant::reference::Pendulum;
 use cpsbench::plant::spec::{self, PlantSpec};
 use cpsbench::plant::{Backend, Dynamics, Env, wrap_angle};
 use cpsbench::rng;
-use serde_json::Value;
-
-fn floats(v: &Value) -> Vec<f64> {
-    v.as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect()
-}
 
 fn body<'a>(spec: &'a PlantSpec, name: &str) -> &'a spec::BodySpec {
     spec.file
@@ -100,11 +94,7 @@ fn all_seven_plants_are_built_in_and_run() {
 
 #[test]
 fn pendulum_reference_reproduces_gymnasium_trajectories() {
-    let p = format!(
-        "{}/tests/fixtures/gymnasium/pendulum_v1.json",
-        env!("CARGO_MANIFEST_DIR")
-    );
-    let fx: Value = serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap();
+    let fx = gym_fixture("pendulum_v1.json");
     let spec = Arc::new(spec::resolve("pendulum").unwrap());
     // The file's rod is Gymnasium's: θ̈ = 3g/(2l) sin θ + 3u/(ml²) = 15 sin θ + 3u.
     let model = Pendulum::from_spec(&spec).unwrap();

@@ -32,3 +32,20 @@ pub fn tmpdir() -> tempfile::TempDir {
 pub fn manifest(p: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(p)
 }
+
+/// A committed Gymnasium fixture (`tests/fixtures/gymnasium/NAME`), parsed.
+pub fn gym_fixture(name: &str) -> serde_json::Value {
+    let p = manifest(&format!("tests/fixtures/gymnasium/{name}"));
+    let text = std::fs::read_to_string(&p)
+        .unwrap_or_else(|e| panic!("missing fixture {}: {e}", p.display()));
+    serde_json::from_str(&text).expect("fixture is JSON")
+}
+
+/// A JSON array of numbers.
+pub fn floats(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array()
+        .expect("array")
+        .iter()
+        .map(|x| x.as_f64().expect("number"))
+        .collect()
+}
