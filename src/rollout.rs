@@ -26,6 +26,8 @@ pub enum Controller {
         rng: Rng,
         /// Argmax instead of sampling.
         greedy: bool,
+        /// π(·|s) of the last action, for recordings.
+        last_probs: Vec<f64>,
     },
 }
 
@@ -40,14 +42,31 @@ impl Controller {
                 policy,
                 rng,
                 greedy,
+                last_probs,
             } => {
-                let probs = crate::policy::probabilities(policy.as_mut(), obs, Some(rng));
+                *last_probs = crate::policy::probabilities(policy.as_mut(), obs, Some(rng));
                 if *greedy {
-                    crate::policy::argmax(&probs)
+                    crate::policy::argmax(last_probs)
                 } else {
-                    rng::categorical(rng, &probs)
+                    rng::categorical(rng, last_probs)
                 }
             }
+        }
+    }
+
+    /// π(·|s) behind the last action (empty for controllers without a distribution).
+    pub fn last_probs(&self) -> &[f64] {
+        match self {
+            Controller::Policy { last_probs, .. } => last_probs,
+            _ => &[],
+        }
+    }
+
+    /// The raw readout ⟨O⟩ behind the last action, for a VQC policy.
+    pub fn last_readout(&self) -> Option<&[f64]> {
+        match self {
+            Controller::Policy { policy, .. } => policy.last_readout(),
+            _ => None,
         }
     }
 }
@@ -163,7 +182,8 @@ impl Dump {
 }
 
 /// Runs one episode of `ctrl` on `env`, from `init` if given, optionally dumping
-/// rows and calling `on_step` after every step (recordings hook in here).
+/// rows and calling `on_step(env, action, probs, readout, reward)` after the
+/// reset and every step (recordings hook in here).
 pub fn run_episode(
     env: &mut Env,
     ctrl: &mut Controller,
@@ -171,7 +191,7 @@ pub fn run_episode(
     init: Option<&[f64]>,
     episode: usize,
     mut dump: Option<&mut Dump>,
-    mut on_step: impl FnMut(&mut Env, Option<usize>, f64),
+    mut on_step: impl FnMut(&mut Env, Option<usize>, &[f64], Option<&[f64]>, f64),
 ) -> anyhow::Result<EpisodeResult> {
     let mut obs = match init {
         Some(s) => env.reset_to(s, seed)?,
@@ -180,7 +200,7 @@ pub fn run_episode(
     if let Some(d) = dump.as_deref_mut() {
         d.row(episode, 0, env, None, 0.0, false, false);
     }
-    on_step(env, None, 0.0);
+    on_step(env, None, &[], None, 0.0);
     let n = env.num_actions();
     let mut res = EpisodeResult {
         ret: 0.0,
@@ -205,7 +225,13 @@ pub fn run_episode(
                 st.truncated,
             );
         }
-        on_step(env, Some(a), st.reward);
+        on_step(
+            env,
+            Some(a),
+            ctrl.last_probs(),
+            ctrl.last_readout(),
+            st.reward,
+        );
         obs = st.obs;
         if st.terminated || st.truncated {
             res.terminated = st.terminated;

@@ -86,7 +86,7 @@ fn a_cartpole_episode_round_trips_through_rerun() {
         Some(&init),
         0,
         Some(&mut dump),
-        |env, a, r| rec.step(env, a, &[], None, r),
+        |env, a, p, z, r| rec.step(env, a, p, z, r),
     )
     .unwrap();
     rec.end_episode(res.terminated, res.truncated);

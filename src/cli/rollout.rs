@@ -118,9 +118,9 @@ pub fn run(a: RolloutArgs) -> anyhow::Result<()> {
             init.as_deref(),
             e,
             dump.as_mut(),
-            |env, action, reward| {
+            |env, action, probs, readout, reward| {
                 if let Some(r) = recorder.as_mut() {
-                    r.step(env, action, &[], None, reward);
+                    r.step(env, action, probs, readout, reward);
                 }
             },
         )?;
@@ -242,6 +242,7 @@ pub fn make_controller(
             policy: p,
             rng: crate::rng::stream(seed, "policy-actions"),
             greedy,
+            last_probs: Vec::new(),
         })
     } else {
         anyhow::bail!(
