@@ -11,10 +11,13 @@ use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 
+use crate::episode::{
+    Episode, NoObserver, Observer, PolicyActor, ReadoutStream, Start, mean_std, run_episode,
+};
 use crate::noise::NoiseConfig;
 use crate::plant::spec::SuccessRule;
 use crate::plant::{Backend, Env, PlantSpec};
-use crate::policy::{self, Policy};
+use crate::policy::Policy;
 use crate::rng;
 
 /// Aggregate of M evaluation rollouts at one σ.
@@ -52,26 +55,7 @@ pub fn eval_episode_seed(seed: u64, sigma_index: usize, e: usize) -> u64 {
     )
 }
 
-/// Per-step hook for recordings: (episode, env, action, probs, readout, reward).
-pub type StepHook<'a> =
-    &'a mut dyn FnMut(usize, &mut Env, Option<usize>, &[f64], Option<&[f64]>, f64);
-
-/// Outcome of one evaluation episode.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct EvalEpisode {
-    /// Undiscounted return.
-    pub ret: f64,
-    /// Steps taken.
-    pub length: usize,
-    /// Ended by a termination condition (a failure, for the success rate).
-    pub terminated: bool,
-    /// Ended by the horizon.
-    pub truncated: bool,
-    /// Ended because the state diverged (NaN/inf).
-    pub diverged: bool,
-}
-
-/// Runs evaluation episode `e` of (`seed`, `sigma_index`) on `env`.
+/// Runs evaluation episode `e` of (`seed`, `sigma_index`) on `env`, showing its steps to `observer`.
 ///
 /// Every random draw comes from streams derived from the episode's seed, so
 /// running one episode alone reproduces exactly the episode [`evaluate`] ran
@@ -84,44 +68,38 @@ pub fn evaluate_episode(
     sigma_index: usize,
     e: usize,
     greedy: bool,
-    mut hook: Option<StepHook>,
-) -> anyhow::Result<EvalEpisode> {
-    let k = env.num_actions();
-    let mut logits = vec![0.0; k];
-    let mut probs = vec![0.0; k];
+    observer: &mut dyn Observer,
+) -> anyhow::Result<Episode> {
     let s = eval_episode_seed(seed, sigma_index, e);
-    let mut act_rng = rng::stream(s, "eval-actions");
-    let mut readout_rng = rng::stream(s, "eval-readout");
-    let mut o = env.reset(s);
-    if let Some(h) = hook.as_mut() {
-        h(e, env, None, &[], None, 0.0);
+    let mut actor = PolicyActor::new(
+        policy,
+        rng::stream(s, "eval-actions"),
+        ReadoutStream::Own(rng::stream(s, "eval-readout")),
+        greedy,
+    );
+    run_episode(env, &mut actor, Start::Seed(s), observer)
+}
+
+/// Whether an episode counts as a success under the plant's rule.
+pub fn is_success(rule: SuccessRule, ep: &Episode) -> bool {
+    match rule {
+        SuccessRule::Survive => !ep.terminated,
+        SuccessRule::Reach => ep.terminated && !ep.diverged,
     }
-    let (mut ret, mut length) = (0.0, 0usize);
-    loop {
-        policy.logits(&o, Some(&mut readout_rng), &mut logits);
-        policy::softmax(&logits, &mut probs);
-        let a = if greedy {
-            policy::argmax(&probs)
-        } else {
-            rng::categorical(&mut act_rng, &probs)
-        };
-        let st = env.step(a)?;
-        ret += st.reward;
-        length += 1;
-        if let Some(h) = hook.as_mut() {
-            h(e, env, Some(a), &probs, policy.last_readout(), st.reward);
-        }
-        o = st.obs;
-        if st.terminated || st.truncated {
-            return Ok(EvalEpisode {
-                ret,
-                length,
-                terminated: st.terminated,
-                truncated: st.truncated,
-                diverged: st.diverged,
-            });
-        }
-    }
+}
+
+/// The env of an evaluation at σ: `base_noise` (process/measurement noise, faults) with σ set.
+pub fn eval_env(
+    spec: &Arc<PlantSpec>,
+    backend: Backend,
+    base_noise: &NoiseConfig,
+    sigma: f64,
+) -> anyhow::Result<Env> {
+    let noise = NoiseConfig {
+        sigma,
+        ..base_noise.clone()
+    };
+    Env::new(spec.clone(), backend, &noise)
 }
 
 /// Runs M rollouts of `policy` at one σ.
@@ -136,36 +114,31 @@ pub fn evaluate(
     episodes: usize,
     seed: u64,
     greedy: bool,
-    mut hook: Option<StepHook>,
 ) -> anyhow::Result<EvalSummary> {
     if episodes == 0 {
-        anyhow::bail!("evaluation needs at least 1 episode");
+        anyhow::bail!("evaluation needs at least 1 episode (`episodes` = 0)");
     }
-    let noise = NoiseConfig {
-        sigma,
-        ..base_noise.clone()
-    };
-    let mut env = Env::new(spec.clone(), backend, &noise)?;
+    let mut env = eval_env(spec, backend, base_noise, sigma)?;
     let mut returns = Vec::with_capacity(episodes);
     let mut lengths = Vec::with_capacity(episodes);
     let mut successes = 0usize;
     for e in 0..episodes {
-        let h: Option<StepHook> = match hook.as_mut() {
-            Some(h) => Some(&mut **h),
-            None => None,
-        };
-        let r = evaluate_episode(policy, &mut env, seed, sigma_index, e, greedy, h)?;
-        let ok = match spec.file.plant.success {
-            SuccessRule::Survive => !r.terminated,
-            SuccessRule::Reach => r.terminated && !r.diverged,
-        };
-        if ok {
+        let r = evaluate_episode(
+            policy,
+            &mut env,
+            seed,
+            sigma_index,
+            e,
+            greedy,
+            &mut NoObserver,
+        )?;
+        if is_success(spec.file.plant.success, &r) {
             successes += 1;
         }
         returns.push(r.ret);
         lengths.push(r.length);
     }
-    let (mean_return, std_return) = crate::rollout::mean_std(&returns);
+    let (mean_return, std_return) = mean_std(&returns);
     let mean_length = lengths.iter().sum::<usize>() as f64 / episodes as f64;
     Ok(EvalSummary {
         sigma,
@@ -182,10 +155,10 @@ pub fn evaluate(
 
 /// Parses a σ list like `0,0.02,0.05,0.1`, rejecting negative or non-finite values.
 pub fn parse_sigmas(s: &str) -> anyhow::Result<Vec<f64>> {
-    let v = crate::noise::parse_list(s, "--noise")?;
+    let v = crate::noise::parse_list(s, "sigma")?;
     for x in &v {
         if !(x.is_finite() && *x >= 0.0) {
-            anyhow::bail!("--noise: σ must be finite and ≥ 0, got {x}");
+            anyhow::bail!("sigma: σ must be finite and ≥ 0, got {x}");
         }
     }
     Ok(v)

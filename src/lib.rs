@@ -19,7 +19,7 @@
 //! println!("{obs:?} -> {:?} reward {}", step.obs, step.reward);
 //! ```
 
-pub mod cli;
+pub mod episode;
 pub mod eval;
 pub mod io;
 pub mod matrix;
@@ -29,5 +29,4 @@ pub mod policy;
 pub mod record;
 pub mod report;
 pub mod rng;
-pub mod rollout;
 pub mod train;

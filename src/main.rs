@@ -1,4 +1,7 @@
 //! The `cpsbench` binary: parse the command line and dispatch into the library.
+//! The command line lives here ([`cli`]), not in the library.
+
+mod cli;
 
 /// mimalloc instead of the system allocator: matrix cells run on several
 /// threads and rapier allocates small buffers every physics substep; glibc's
@@ -14,5 +17,5 @@ fn main() {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
-    std::process::exit(cpsbench::cli::main());
+    std::process::exit(cli::main());
 }

@@ -608,7 +608,6 @@ pub fn run_cell(m: &Matrix, cell: &Cell, out: &Path) -> anyhow::Result<(CellResu
             m.eval_episodes,
             cell.eval_seed,
             m.greedy,
-            None,
         )?;
         eval_steps += r.lengths.iter().sum::<usize>();
         evals.push(r);
@@ -624,6 +623,7 @@ pub fn run_cell(m: &Matrix, cell: &Cell, out: &Path) -> anyhow::Result<(CellResu
         noise: noise.clone(),
         plant_source: spec.source.clone(),
         num_params: outcome.policy.num_params(),
+        sources: BTreeMap::new(),
     };
     crate::train::save_run(&partial, &rc, &outcome)?;
     write_text(&partial.join("eval.csv"), &eval_csv(&evals))?;

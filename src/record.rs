@@ -155,11 +155,7 @@ pub fn record_eval_episodes(
     episodes: &[usize],
     meta: &RecordMeta,
 ) -> anyhow::Result<u64> {
-    let noise = NoiseConfig {
-        sigma,
-        ..base_noise.clone()
-    };
-    let mut env = Env::new(spec.clone(), backend, &noise)?;
+    let mut env = crate::eval::eval_env(spec, backend, base_noise, sigma)?;
     let mut meta = meta.clone();
     if meta.title.is_empty() {
         meta.title = format!(
@@ -179,24 +175,23 @@ pub fn record_eval_episodes(
             sigma,
             label: meta.episode_labels.get(k).cloned().unwrap_or_default(),
         });
-        let mut hook = |_: usize,
-                        env: &mut Env,
-                        a: Option<usize>,
-                        p: &[f64],
-                        r: Option<&[f64]>,
-                        reward: f64| rec.step(env, a, p, r, reward);
-        let res = crate::eval::evaluate_episode(
-            policy,
-            &mut env,
-            seed,
-            sigma_index,
-            e,
-            greedy,
-            Some(&mut hook),
-        )?;
-        rec.end_episode(res.terminated, res.truncated);
+        crate::eval::evaluate_episode(policy, &mut env, seed, sigma_index, e, greedy, &mut rec)?;
     }
     rec.save(path)
+}
+
+/// A recorder is an episode observer: the reset frame, every step, and the
+/// episode's end with its real terminated/truncated flags.
+impl crate::episode::Observer for Recorder {
+    fn on_reset(&mut self, env: &mut Env) {
+        self.step(env, None, &[], None, 0.0);
+    }
+    fn on_step(&mut self, env: &mut Env, s: &crate::episode::StepView) {
+        self.step(env, Some(s.action), s.probs, s.readout, s.reward);
+    }
+    fn on_end(&mut self, _env: &mut Env, ep: &crate::episode::Episode) {
+        self.end_episode(ep.terminated, ep.truncated);
+    }
 }
 
 /// Fails early, before any work, if a recording cannot be written at `path`.

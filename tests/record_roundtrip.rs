@@ -7,10 +7,10 @@ use std::io::BufReader;
 use std::path::Path;
 use std::sync::Arc;
 
+use cpsbench::episode::{Dump, RandomActor, Start, run_episode};
 use cpsbench::noise::NoiseConfig;
 use cpsbench::plant::{Backend, Env, spec};
 use cpsbench::record::{self, EpisodeStart, RecordMeta, Recorder};
-use cpsbench::rollout::{Controller, Dump, run_episode};
 use rerun::StoreKind;
 use rerun::components::{RotationAxisAngle, Scalar, Translation3D};
 use rerun::external::re_log_encoding::DecoderApp;
@@ -60,7 +60,7 @@ fn a_cartpole_episode_round_trips_through_rerun() {
         ..Default::default()
     };
     let mut env = Env::new(spec.clone(), Backend::Rapier, &noise).unwrap();
-    let mut ctrl = Controller::Random(cpsbench::rng::stream(3, "random-policy"));
+    let mut actor = RandomActor::new(cpsbench::rng::stream(3, "random-policy"), 2);
     let mut dump = Dump::new(&env);
     let mut rec = Recorder::new(
         &spec,
@@ -81,15 +81,11 @@ fn a_cartpole_episode_round_trips_through_rerun() {
     let init = [0.1, 0.0, 0.05, 0.0];
     let res = run_episode(
         &mut env,
-        &mut ctrl,
-        11,
-        Some(&init),
-        0,
-        Some(&mut dump),
-        |env, a, p, z, r| rec.step(env, a, p, z, r),
+        &mut actor,
+        Start::State(&init, 11),
+        &mut (&mut dump, &mut rec),
     )
     .unwrap();
-    rec.end_episode(res.terminated, res.truncated);
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("cartpole.rrd");
     let bytes = rec.save(&file).unwrap();
@@ -236,7 +232,6 @@ fn eval_recordings_replay_exactly_the_scored_episodes() {
         12,
         seed,
         false,
-        None,
     )
     .unwrap();
     let picks = record::best_worst_median(&summary.returns);

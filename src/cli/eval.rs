@@ -5,11 +5,11 @@ use std::sync::Arc;
 
 use clap::Args;
 
-use super::FaultArgs;
-use crate::eval::{self, EvalSummary};
-use crate::plant::{Backend, PlantSpec, spec};
-use crate::policy::store;
-use crate::train::TrainConfig;
+use super::{FaultArgs, errors, values};
+use cpsbench::eval::{self, EvalSummary};
+use cpsbench::plant::{Backend, PlantSpec, spec};
+use cpsbench::policy::store;
+use cpsbench::train::TrainConfig;
 
 /// Flags of `cpsbench eval`.
 #[derive(Debug, Args)]
@@ -21,7 +21,7 @@ pub struct EvalArgs {
     #[arg(long)]
     pub plant: Option<String>,
     /// Dynamics backend; default: the one the policy was trained on.
-    #[arg(long, value_enum)]
+    #[arg(long, value_parser = values::backend())]
     pub backend: Option<Backend>,
     /// Evaluation rollouts M per σ and seed.
     #[arg(long, default_value_t = 100)]
@@ -91,7 +91,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
         .backend
         .or(tc.as_ref().map(|t| t.backend))
         .unwrap_or_default();
-    let sigmas = eval::parse_sigmas(&a.noise)?;
+    let sigmas = eval::parse_sigmas(&a.noise).map_err(|e| errors::flag(e, "sigma", "--noise"))?;
     let seeds: Vec<u64> = a
         .seeds
         .split(',')
@@ -106,7 +106,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
     }
     let base = a.faults.to_config()?;
     if let Some(d) = &a.record {
-        crate::io::ensure_writable_dir(d).map_err(|e| anyhow::anyhow!("--record: {e:#}"))?;
+        cpsbench::io::ensure_writable_dir(d).map_err(|e| anyhow::anyhow!("--record: {e:#}"))?;
     }
     let mut rows: Vec<(u64, EvalSummary)> = Vec::new();
     let mut recorded = Vec::new();
@@ -122,12 +122,12 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
                 a.episodes,
                 *seed,
                 a.greedy,
-                None,
-            )?;
+            )
+            .map_err(errors::noise_flags)?;
             if let Some(dir) = &a.record {
-                let picks = crate::record::best_worst_median_labeled(&r.returns);
+                let picks = cpsbench::record::best_worst_median_labeled(&r.returns);
                 let file = dir.join(format!("eval_seed{seed}_sigma{s}.rrd"));
-                let meta = crate::record::RecordMeta {
+                let meta = cpsbench::record::RecordMeta {
                     agent: loaded.policy.kind().to_string(),
                     seed: *seed,
                     title: format!(
@@ -139,7 +139,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
                     extra: vec![("policy_file".into(), a.policy.display().to_string())],
                 };
                 let episodes: Vec<usize> = picks.iter().map(|(i, _)| *i).collect();
-                let bytes = crate::record::record_eval_episodes(
+                let bytes = cpsbench::record::record_eval_episodes(
                     &file,
                     loaded.policy.as_mut(),
                     &spec,
@@ -244,13 +244,13 @@ pub fn run_act(a: ActArgs) -> anyhow::Result<()> {
     let mut logits = vec![0.0; p.num_actions()];
     p.logits(&obs, None, &mut logits);
     let mut probs = vec![0.0; logits.len()];
-    crate::policy::softmax(&logits, &mut probs);
+    cpsbench::policy::softmax(&logits, &mut probs);
     let mut out = serde_json::json!({
         "kind": p.kind(),
         "obs": obs,
         "logits": logits,
         "probs": probs,
-        "greedy_action": crate::policy::argmax(&probs),
+        "greedy_action": cpsbench::policy::argmax(&probs),
     });
     if let Some(r) = p.last_readout() {
         out["readout"] = serde_json::json!(r);

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use crate::matrix::{self, Matrix, RunOptions, Shard};
+use cpsbench::matrix::{self, Matrix, RunOptions, Shard};
 
 /// Flags of `cpsbench matrix`.
 #[derive(Debug, Args)]
@@ -103,7 +103,7 @@ fn execute(
     if s.complete {
         println!("{}", matrix::text_summary(m, &out)?);
         if !no_report {
-            let r = crate::report::write_report(&out)?;
+            let r = cpsbench::report::write_report(&out)?;
             println!("{}", r.text);
         }
         println!(
@@ -145,7 +145,7 @@ pub fn run_merge(a: MergeArgs) -> anyhow::Result<()> {
     if complete {
         println!("{}", matrix::text_summary(&m, &a.out)?);
         if !a.no_report {
-            println!("{}", crate::report::write_report(&a.out)?.text);
+            println!("{}", cpsbench::report::write_report(&a.out)?.text);
         }
     } else {
         let missing = m
@@ -169,7 +169,7 @@ pub struct ReportArgs {
 
 /// Writes DIR/report/.
 pub fn run_report(a: ReportArgs) -> anyhow::Result<()> {
-    let r = crate::report::write_report(&a.dir)?;
+    let r = cpsbench::report::write_report(&a.dir)?;
     println!("{}", r.text);
     Ok(())
 }

@@ -1,19 +1,23 @@
-//! The command line: clap definitions and dispatch into the library.
+//! The command line: clap definitions and dispatch into the library. This is
+//! a module of the `cpsbench` binary, not of the library: the library knows no
+//! flags, and its errors name config fields, which this layer maps to flags.
 //!
 //! Each subcommand's flags live in one struct whose doc comments are its
 //! `--help`; the work itself is done by library functions so tests and other
 //! tools can call them without the binary.
 
+mod errors;
 mod eval;
 mod matrix;
 mod plants;
 mod replay;
 mod rollout;
 mod train;
+mod values;
 
 use clap::{Args, Parser, Subcommand};
 
-use crate::noise::{DropoutFallback, NoiseConfig, parse_list};
+use cpsbench::noise::{DropoutFallback, NoiseConfig, parse_list};
 
 /// cpsbench — a physics-backed benchmark suite for adaptive control of cyber-physical systems.
 ///
@@ -102,21 +106,11 @@ pub struct FaultArgs {
     )]
     pub actuator_dropout: f64,
     /// What a dropped action becomes: the no-op action, or the last applied action.
-    #[arg(long, value_enum, default_value_t = FallbackArg::Noop)]
-    pub dropout_fallback: FallbackArg,
+    #[arg(long, value_name = "WHAT", default_value = "noop", value_parser = values::dropout_fallback())]
+    pub dropout_fallback: DropoutFallback,
     /// Clamp every actuator level to ±this value (actuator saturation).
     #[arg(long, value_name = "LEVEL", allow_negative_numbers = true)]
     pub actuator_saturation: Option<f64>,
-}
-
-/// CLI spelling of [`DropoutFallback`].
-#[derive(Debug, Clone, Copy, clap::ValueEnum, Default)]
-pub enum FallbackArg {
-    /// The plant's no-op action.
-    #[default]
-    Noop,
-    /// The previously applied action.
-    Last,
 }
 
 impl NoiseArgs {
@@ -126,7 +120,7 @@ impl NoiseArgs {
             sigma: self.noise,
             ..self.faults.to_config()?
         };
-        cfg.validate()?;
+        cfg.validate().map_err(errors::noise_flags)?;
         Ok(cfg)
     }
 }
@@ -154,13 +148,10 @@ impl FaultArgs {
                 .transpose()?,
             sensor_dropout: self.sensor_dropout,
             actuator_dropout: self.actuator_dropout,
-            dropout_fallback: match self.dropout_fallback {
-                FallbackArg::Noop => DropoutFallback::Noop,
-                FallbackArg::Last => DropoutFallback::Last,
-            },
+            dropout_fallback: self.dropout_fallback,
             actuator_saturation: self.actuator_saturation,
         };
-        cfg.validate()?;
+        cfg.validate().map_err(errors::noise_flags)?;
         Ok(cfg)
     }
 }
@@ -168,7 +159,7 @@ impl FaultArgs {
 /// Parses the process's command line and runs it; returns the exit code.
 pub fn main() -> i32 {
     use clap::{CommandFactory, FromArgMatches};
-    let matches = Cli::command().get_matches();
+    let matches = train::show_defaults(Cli::command()).get_matches();
     let cli = match Cli::from_arg_matches(&matches) {
         Ok(c) => c,
         Err(e) => e.exit(),
@@ -189,7 +180,7 @@ pub fn main() -> i32 {
 }
 
 /// Runs a parsed command line; `given` lists the flags set explicitly. Returns the exit code.
-pub fn run(cli: Cli, given: &[String]) -> i32 {
+fn run(cli: Cli, given: &[String]) -> i32 {
     let result = match cli.command {
         Command::Plants(a) => plants::run(a),
         Command::Rollout(a) => rollout::run(a),
@@ -205,7 +196,7 @@ pub fn run(cli: Cli, given: &[String]) -> i32 {
     match result {
         Ok(()) => 0,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", errors::for_humans(&e));
             1
         }
     }

@@ -2,7 +2,7 @@
 
 use clap::Args;
 
-use crate::plant::spec;
+use cpsbench::plant::spec;
 
 /// Flags of `cpsbench plants`.
 #[derive(Debug, Args)]

@@ -22,7 +22,7 @@ pub struct ReplayArgs {
 
 /// The install instructions for the viewer matching this build.
 pub fn install_hint() -> String {
-    let v = crate::record::rerun_version();
+    let v = cpsbench::record::rerun_version();
     format!(
         "install the Rerun viewer matching this build (Rerun {v}), then run this command again:\n  \
          pip install rerun-sdk=={v}\n  \
@@ -83,7 +83,7 @@ pub fn run(a: ReplayArgs) -> anyhow::Result<()> {
     };
     if let Ok(out) = Command::new(&viewer).arg("--version").output() {
         let text = String::from_utf8_lossy(&out.stdout);
-        let want = crate::record::rerun_version();
+        let want = cpsbench::record::rerun_version();
         if let Some(found) = text.split_whitespace().nth(1)
             && found != want
         {

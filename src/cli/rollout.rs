@@ -5,10 +5,13 @@ use std::sync::Arc;
 
 use clap::Args;
 
-use super::NoiseArgs;
-use crate::noise::parse_list;
-use crate::plant::{Backend, Env, spec};
-use crate::rollout::{Controller, Dump, episode_seed, mean_std, read_script, run_episode};
+use super::{NoiseArgs, errors, values};
+use cpsbench::episode::{
+    Actor, ConstantActor, Dump, PolicyActor, RandomActor, ReadoutStream, ScriptedActor, Start,
+    episode_seed, mean_std, run_episode,
+};
+use cpsbench::noise::parse_list;
+use cpsbench::plant::{Backend, Env, spec};
 
 /// Flags of `cpsbench rollout`.
 #[derive(Debug, Args)]
@@ -17,7 +20,7 @@ pub struct RolloutArgs {
     #[arg(long, default_value = "cartpole")]
     pub plant: String,
     /// Dynamics: the rapier2d multibody world, or the closed-form reference equations.
-    #[arg(long, value_enum, default_value_t = Backend::Rapier)]
+    #[arg(long, default_value = "rapier", value_parser = values::backend())]
     pub backend: Backend,
     /// Controller: `random` (uniform actions), `zero` (the no-op action, or action 0),
     /// `scripted:FILE` (one action index per line), or a trained `policy_*.safetensors` file.
@@ -54,7 +57,8 @@ pub fn run(a: RolloutArgs) -> anyhow::Result<()> {
         anyhow::bail!("--episodes must be at least 1");
     }
     let spec = Arc::new(spec::resolve(&a.plant)?);
-    let mut env = Env::new(spec.clone(), a.backend, &a.noise.to_config()?)?;
+    let mut env =
+        Env::new(spec.clone(), a.backend, &a.noise.to_config()?).map_err(errors::noise_flags)?;
     let init = a
         .init
         .as_deref()
@@ -70,22 +74,23 @@ pub fn run(a: RolloutArgs) -> anyhow::Result<()> {
             i.len()
         );
     }
-    let mut ctrl = make_controller(&a.policy, &env, a.seed, a.greedy)?;
+    let mut loaded = load_policy(&a.policy, &env)?;
+    let mut actor = make_actor(&a.policy, loaded.as_deref_mut(), &env, a.seed, a.greedy)?;
     if let Some(p) = &a.dump {
-        crate::io::ensure_writable_dir(
+        cpsbench::io::ensure_writable_dir(
             p.parent()
                 .filter(|d| !d.as_os_str().is_empty())
                 .unwrap_or(std::path::Path::new(".")),
         )?;
     }
     if let Some(p) = &a.record {
-        crate::record::check_writable(p)?;
+        cpsbench::record::check_writable(p)?;
     }
     let mut recorder = match &a.record {
-        Some(_) => Some(crate::record::Recorder::new(
+        Some(_) => Some(cpsbench::record::Recorder::new(
             &spec,
             a.backend,
-            &crate::record::RecordMeta {
+            &cpsbench::record::RecordMeta {
                 agent: a.policy.clone(),
                 seed: a.seed,
                 title: format!(
@@ -104,33 +109,26 @@ pub fn run(a: RolloutArgs) -> anyhow::Result<()> {
     for e in 0..a.episodes {
         let seed = episode_seed(a.seed, e as u64);
         if let Some(r) = recorder.as_mut() {
-            r.begin_episode(crate::record::EpisodeStart {
+            r.begin_episode(cpsbench::record::EpisodeStart {
                 index: e,
                 seed,
                 sigma: a.noise.noise,
                 label: String::new(),
             });
         }
-        let r = run_episode(
-            &mut env,
-            &mut ctrl,
-            seed,
-            init.as_deref(),
-            e,
-            dump.as_mut(),
-            |env, action, probs, readout, reward| {
-                if let Some(r) = recorder.as_mut() {
-                    r.step(env, action, probs, readout, reward);
-                }
-            },
-        )?;
-        if let Some(rec) = recorder.as_mut() {
-            rec.end_episode(r.terminated, r.truncated);
+        if let Some(d) = dump.as_mut() {
+            d.episode = e;
         }
+        let start = match init.as_deref() {
+            Some(x0) => Start::State(x0, seed),
+            None => Start::Seed(seed),
+        };
+        let mut watchers = (dump.as_mut(), recorder.as_mut());
+        let r = run_episode(&mut env, actor.as_mut(), start, &mut watchers)?;
         results.push(r);
     }
     if let (Some(p), Some(d)) = (&a.dump, &dump) {
-        crate::io::write_text(p, &d.text)?;
+        cpsbench::io::write_text(p, &d.text)?;
     }
     let recorded = match (&a.record, recorder) {
         (Some(p), Some(r)) => Some((p, r.save(p)?)),
@@ -203,18 +201,46 @@ fn parse_list_signed(s: &str, flag: &str) -> anyhow::Result<Vec<f64>> {
     Ok(v)
 }
 
-/// Builds the controller named by `--policy`.
-pub fn make_controller(
+/// Loads the trained policy named by `--policy FILE.safetensors`, checking it fits the plant.
+fn load_policy(name: &str, env: &Env) -> anyhow::Result<Option<Box<dyn cpsbench::policy::Policy>>> {
+    if !name.ends_with(".safetensors") {
+        return Ok(None);
+    }
+    let p = cpsbench::policy::store::load(std::path::Path::new(name))?.policy;
+    let n = env.num_actions();
+    if p.obs_dim() != env.obs_dim() || p.num_actions() != n {
+        anyhow::bail!(
+            "policy {name} expects {} observations and {} actions; plant `{}` has {} and {n}",
+            p.obs_dim(),
+            p.num_actions(),
+            env.spec().name(),
+            env.obs_dim()
+        );
+    }
+    Ok(Some(p))
+}
+
+/// Builds the actor named by `--policy` (`policy` is the loaded file, if it names one).
+fn make_actor<'a>(
     name: &str,
+    policy: Option<&'a mut (dyn cpsbench::policy::Policy + 'static)>,
     env: &Env,
     seed: u64,
     greedy: bool,
-) -> anyhow::Result<Controller> {
+) -> anyhow::Result<Box<dyn Actor + 'a>> {
     let n = env.num_actions();
+    if let Some(p) = policy {
+        return Ok(Box::new(PolicyActor::new(
+            p,
+            cpsbench::rng::stream(seed, "policy-actions"),
+            ReadoutStream::SharedWithActions,
+            greedy,
+        )));
+    }
     if name == "random" {
-        Ok(Controller::Random(crate::rng::stream(
-            seed,
-            "random-policy",
+        Ok(Box::new(RandomActor::new(
+            cpsbench::rng::stream(seed, "random-policy"),
+            n,
         )))
     } else if name == "zero" {
         let noop = env
@@ -223,27 +249,9 @@ pub fn make_controller(
             .iter()
             .position(|l| l.iter().all(|x| *x == 0.0))
             .unwrap_or(0);
-        Ok(Controller::Zero(noop))
+        Ok(Box::new(ConstantActor(noop)))
     } else if let Some(f) = name.strip_prefix("scripted:") {
-        Ok(Controller::Scripted(read_script(f, n)?))
-    } else if name.ends_with(".safetensors") {
-        let loaded = crate::policy::store::load(std::path::Path::new(name))?;
-        let p = loaded.policy;
-        if p.obs_dim() != env.obs_dim() || p.num_actions() != n {
-            anyhow::bail!(
-                "policy {name} expects {} observations and {} actions; plant `{}` has {} and {n}",
-                p.obs_dim(),
-                p.num_actions(),
-                env.spec().name(),
-                env.obs_dim()
-            );
-        }
-        Ok(Controller::Policy {
-            policy: p,
-            rng: crate::rng::stream(seed, "policy-actions"),
-            greedy,
-            last_probs: Vec::new(),
-        })
+        Ok(Box::new(ScriptedActor::from_file(f, n)?))
     } else {
         anyhow::bail!(
             "unknown --policy `{name}`: expected random, zero, scripted:FILE or a policy .safetensors file"

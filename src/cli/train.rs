@@ -5,17 +5,142 @@ use std::sync::Arc;
 
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
+use serde::Serialize;
 
-use super::FaultArgs;
-use crate::plant::spec;
-use crate::train::{self, EpisodeLog, Observer, RunConfig, TrainConfig, save_run};
+use super::{FaultArgs, errors, values};
+use cpsbench::episode;
+use cpsbench::plant::{Backend, spec};
+use cpsbench::policy::quantum::GradMethod;
+use cpsbench::policy::vqc::Readout;
+use cpsbench::train::resolve::{self, COMMAND_LINE_SOURCE, Layer};
+use cpsbench::train::{
+    self, AgentKind, Baseline, EpisodeLog, RunConfig, TrainConfig, TrainObserver, save_run,
+};
+
+/// The training options as flags. Every one is optional: a flag that is given
+/// beats the plant's `[defaults.train]` and the preset; one that is not keeps
+/// theirs or the built-in default shown in `--help` (from `TrainConfig::default`).
+/// Field names are `TrainConfig`'s, so the given flags serialise to a resolver layer.
+#[derive(Debug, Default, Args, Serialize)]
+pub struct TrainFlags {
+    /// Plant: a name from `cpsbench plants` or a path to a plant .toml file.
+    #[arg(long)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub plant: Option<String>,
+    /// Dynamics backend.
+    #[arg(long, value_parser = values::backend())]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub backend: Option<Backend>,
+    /// Agent: `classical` (MLP) or `quantum` (VQC).
+    #[arg(long, value_parser = values::agent())]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub agent: Option<AgentKind>,
+    /// Training episodes.
+    #[arg(long)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub episodes: Option<usize>,
+    /// Adam learning rate.
+    #[arg(long, allow_negative_numbers = true)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lr: Option<f64>,
+    /// Exponential learning-rate decay per episode: lr_e = lr · decay^e.
+    #[arg(long, allow_negative_numbers = true)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lr_decay: Option<f64>,
+    /// Discount factor γ.
+    #[arg(long, allow_negative_numbers = true)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gamma: Option<f64>,
+    /// Baseline bₜ: none, mean (of the batch's returns), or value (learned V(s)).
+    #[arg(long, value_parser = values::baseline())]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub baseline: Option<Baseline>,
+    /// Normalise advantages to zero mean and unit std over each batch.
+    #[arg(long, value_name = "BOOL")]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub normalize_advantages: Option<bool>,
+    /// Entropy bonus weight β.
+    #[arg(long, allow_negative_numbers = true)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub entropy: Option<f64>,
+    /// L2 penalty λ on all policy parameters.
+    #[arg(long, allow_negative_numbers = true)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub l2: Option<f64>,
+    /// Global gradient-norm clipping threshold τ.
+    #[arg(long, allow_negative_numbers = true)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub clip: Option<f64>,
+    /// Episodes per policy update (N in eq. 13).
+    #[arg(long)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub batch_episodes: Option<usize>,
+    /// MLP hidden width (both layers).
+    #[arg(long)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub hidden: Option<usize>,
+    /// Learning rate of the value baseline.
+    #[arg(long, allow_negative_numbers = true)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub value_lr: Option<f64>,
+    /// VQC depth L.
+    #[arg(long)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub layers: Option<usize>,
+    /// VQC readout observable.
+    #[arg(long, value_parser = values::readout())]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub readout: Option<Readout>,
+    /// VQC data re-uploading: repeat the encoding before every layer (`--reupload` = true).
+    #[arg(long, value_name = "BOOL", num_args = 0..=1, default_missing_value = "true")]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reupload: Option<bool>,
+    /// VQC trainable input scaling: one weight per qubit per encoding block (`--input-scaling` = true).
+    #[arg(long, value_name = "BOOL", num_args = 0..=1, default_missing_value = "true")]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub input_scaling: Option<bool>,
+    /// VQC encoding scale κ (eq. 16: s̃ = clip(s, ±s_max)·κπ/s_max).
+    #[arg(long, allow_negative_numbers = true)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub kappa: Option<f64>,
+    /// VQC clipping bound s_max of eq. 16: one value for every dimension (the paper's scalar),
+    /// a comma list per dimension, or `plant` for each observation's natural scale from the plant
+    /// file. Default: one scalar, the largest of the plant's observation scales.
+    #[arg(long, value_name = "S[,S...]|plant")]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub s_max: Option<String>,
+    /// VQC readout noise σ_z (eq. 10) added to ⟨O⟩ while acting.
+    #[arg(long, allow_negative_numbers = true)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub shot_noise: Option<f64>,
+    /// VQC finite-shot estimate of ⟨O⟩ with this many shots while acting.
+    #[arg(long)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub shots: Option<u32>,
+    /// VQC gradient method.
+    #[arg(long, value_parser = values::grad())]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub grad: Option<GradMethod>,
+    /// Training-time observation noise σ (ε ~ N(0, σ²I)).
+    #[arg(long, allow_negative_numbers = true)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub noise: Option<f64>,
+    /// Seed of the run (policy init, episode starts, action sampling, noise).
+    #[arg(long)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub seed: Option<u64>,
+}
 
 /// Flags of `cpsbench train`.
 #[derive(Debug, Args)]
 pub struct TrainArgs {
     /// Training options.
     #[command(flatten)]
-    pub config: TrainConfig,
+    pub config: TrainFlags,
+    /// Start from an agent preset (`mlp-64`, `vqc-paper`, … from assets/agents.toml); flags given
+    /// here override it, and it overrides the plant's [defaults.train].
+    #[arg(long, value_name = "NAME")]
+    pub preset: Option<String>,
     /// Experiment name: the run is written to `<out>/<exp>/`.
     #[arg(long, default_value = "run")]
     pub exp: String,
@@ -23,12 +148,16 @@ pub struct TrainArgs {
     #[arg(long, default_value = "results/runs")]
     pub out: PathBuf,
     /// Rerun the configuration stored in a run's config.json (gives a bit-identical reward_log.csv).
-    /// Only --exp, --out and --quiet may be combined with it.
+    /// Only --exp, --out, --quiet and --record may be combined with it.
     #[arg(long, value_name = "config.json")]
     pub from_config: Option<PathBuf>,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Print the resolved configuration (the `train` section of config.json, with the source of
+    /// every value) as JSON and exit without training.
+    #[arg(long)]
+    pub print_config: bool,
     /// Write a Rerun recording of the run to `<out>/<exp>/train.rrd`: return (and MA(10)), loss,
     /// gradient norm and learning rate per episode, and the plant step by step for the episodes
     /// chosen by --record-every. Does not change any result.
@@ -42,9 +171,57 @@ pub struct TrainArgs {
     pub faults: FaultArgs,
 }
 
+/// Adds `[default: …]` to the help of every `train` flag that is a
+/// [`TrainConfig`] field, read from `TrainConfig::default()` — the one place
+/// the defaults are written.
+pub fn show_defaults(cmd: clap::Command) -> clap::Command {
+    let Ok(serde_json::Value::Object(defaults)) = serde_json::to_value(TrainConfig::default())
+    else {
+        return cmd;
+    };
+    cmd.mut_subcommand("train", |mut sub| {
+        for (field, value) in &defaults {
+            let shown = match value {
+                serde_json::Value::Null => continue,
+                serde_json::Value::String(s) => s.clone(),
+                v => v.to_string(),
+            };
+            if sub.get_arguments().any(|a| a.get_id() == field.as_str()) {
+                sub = sub.mut_arg(field.as_str(), |a| {
+                    let help = a.get_help().map(|h| h.to_string()).unwrap_or_default();
+                    a.help(format!("{help} [default: {shown}]"))
+                });
+            }
+        }
+        sub
+    })
+}
+
+/// Resolves the configuration of `cpsbench train`: built-in defaults < the
+/// plant's `[defaults.train]` < `--preset` < the flags given.
+pub fn resolve_flags(
+    flags: &TrainFlags,
+    preset: Option<&str>,
+) -> anyhow::Result<resolve::Resolved> {
+    let plant = flags
+        .plant
+        .clone()
+        .unwrap_or_else(|| TrainConfig::default().plant);
+    let spec = spec::resolve(&plant)?;
+    let mut layers: Vec<Layer> = Layer::plant_defaults(&spec).into_iter().collect();
+    if let Some(p) = preset {
+        layers.push(resolve::preset_layer(p)?);
+    }
+    let serde_json::Value::Object(given) = serde_json::to_value(flags)? else {
+        anyhow::bail!("the training flags did not serialise to a table");
+    };
+    layers.push(Layer::new(COMMAND_LINE_SOURCE, given));
+    Ok(resolve::resolve(&layers)?)
+}
+
 /// Runs `cpsbench train`.
 pub fn run(a: TrainArgs, given: &[String]) -> anyhow::Result<()> {
-    let (cfg, noise) = match &a.from_config {
+    let (resolved, noise) = match &a.from_config {
         Some(p) => {
             let allowed = [
                 "from_config",
@@ -53,6 +230,7 @@ pub fn run(a: TrainArgs, given: &[String]) -> anyhow::Result<()> {
                 "quiet",
                 "record",
                 "record_every",
+                "print_config",
             ];
             if let Some(bad) = given.iter().find(|g| !allowed.contains(&g.as_str())) {
                 anyhow::bail!(
@@ -64,17 +242,42 @@ pub fn run(a: TrainArgs, given: &[String]) -> anyhow::Result<()> {
                 .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", p.display()))?;
             let rc: RunConfig =
                 serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
-            (rc.train, rc.noise)
+            let sources = if rc.sources.is_empty() {
+                resolve::field_names()
+                    .into_iter()
+                    .map(|f| (f, format!("{}", p.display())))
+                    .collect()
+            } else {
+                rc.sources.clone()
+            };
+            rc.train
+                .validate()
+                .map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
+            (
+                resolve::Resolved {
+                    config: rc.train,
+                    sources,
+                },
+                rc.noise,
+            )
         }
         None => (
-            with_plant_defaults(&a.config, given)?,
+            resolve_flags(&a.config, a.preset.as_deref())?,
             a.faults.to_config()?,
         ),
     };
-    cfg.validate()?;
+    let cfg = resolved.config.clone();
+    if a.print_config {
+        let out = serde_json::json!({"train": cfg, "noise": noise, "sources": resolved.sources});
+        println!("{}", serde_json::to_string_pretty(&out)?);
+        return Ok(());
+    }
     let spec = Arc::new(spec::resolve(&cfg.plant)?);
     let dir = train::run_dir(&a.out, &a.exp);
-    crate::io::ensure_writable_dir(&dir)?;
+    cpsbench::io::ensure_writable_dir(&dir)?;
+    if a.record_every == 0 {
+        anyhow::bail!("--record-every must be at least 1");
+    }
     let bar = if a.quiet {
         ProgressBar::hidden()
     } else {
@@ -87,25 +290,18 @@ pub fn run(a: TrainArgs, given: &[String]) -> anyhow::Result<()> {
         .expect("template")
         .progress_chars("=> "),
     );
-    bar.set_prefix(format!("{} {:?}", spec.name(), cfg.agent).to_lowercase());
-    let mut prog = Progress {
-        bar: bar.clone(),
-        recent: Vec::new(),
-    };
-    if a.record_every == 0 {
-        anyhow::bail!("--record-every must be at least 1");
-    }
-    let mut recorder = if a.record {
-        Some(crate::record::TrainRecorder::new(
+    bar.set_prefix(format!("{} {}", spec.name(), cfg.agent.as_str()));
+    let recorder = if a.record {
+        Some(cpsbench::record::TrainRecorder::new(
             &spec,
             cfg.backend,
-            &crate::record::RecordMeta {
-                agent: format!("{:?}", cfg.agent).to_lowercase(),
+            &cpsbench::record::RecordMeta {
+                agent: cfg.agent.as_str().to_string(),
                 seed: cfg.seed,
                 title: format!(
-                    "{} {:?} training `{}`, seed {}",
+                    "{} {} training `{}`, seed {}",
                     spec.name(),
-                    cfg.agent,
+                    cfg.agent.as_str(),
                     a.exp,
                     cfg.seed
                 ),
@@ -113,15 +309,18 @@ pub fn run(a: TrainArgs, given: &[String]) -> anyhow::Result<()> {
             },
             cfg.episodes,
             cfg.noise,
-            crate::record::RecordEvery(a.record_every),
+            cpsbench::record::RecordEvery(a.record_every),
         )?)
     } else {
         None
     };
-    let outcome = match recorder.as_mut() {
-        Some(r) => train::train(&cfg, spec.clone(), &noise, &mut Both(&mut prog, r))?,
-        None => train::train(&cfg, spec.clone(), &noise, &mut prog)?,
+    let mut prog = Progress {
+        bar: bar.clone(),
+        recent: Vec::new(),
+        recorder,
     };
+    let outcome = train::train(&cfg, spec.clone(), &noise, &mut prog)
+        .map_err(|e| errors::flag(e, "s_max", "--s-max"))?;
     bar.finish_and_clear();
     let rc = RunConfig {
         cpsbench_version: env!("CARGO_PKG_VERSION").into(),
@@ -130,10 +329,11 @@ pub fn run(a: TrainArgs, given: &[String]) -> anyhow::Result<()> {
         noise,
         plant_source: spec.source.clone(),
         num_params: outcome.policy.num_params(),
+        sources: resolved.sources,
     };
     save_run(&dir, &rc, &outcome)?;
     print_summary(&dir, &rc, &outcome.log, outcome.seconds, outcome.env_steps);
-    if let Some(r) = recorder {
+    if let Some(r) = prog.recorder {
         let p = dir.join("train.rrd");
         let bytes = r.save(&p)?;
         println!(
@@ -145,46 +345,15 @@ pub fn run(a: TrainArgs, given: &[String]) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Forwards every hook to two observers (the progress bar and the recorder).
-struct Both<'a>(&'a mut dyn Observer, &'a mut dyn Observer);
-
-impl Observer for Both<'_> {
-    fn episode_done(&mut self, row: &EpisodeLog) {
-        self.0.episode_done(row);
-        self.1.episode_done(row);
-    }
-    fn wants_steps(&self, e: usize) -> bool {
-        self.0.wants_steps(e) || self.1.wants_steps(e)
-    }
-    fn step(
-        &mut self,
-        e: usize,
-        env: &mut crate::plant::Env,
-        action: Option<usize>,
-        probs: &[f64],
-        readout: Option<&[f64]>,
-        reward: f64,
-    ) {
-        for o in [&mut *self.0, &mut *self.1] {
-            if o.wants_steps(e) {
-                o.step(e, env, action, probs, readout, reward);
-            }
-        }
-    }
-}
-
 fn print_summary(dir: &Path, rc: &RunConfig, log: &[EpisodeLog], seconds: f64, steps: usize) {
     let n = log.len();
     let last: Vec<f64> = log[n.saturating_sub(100)..].iter().map(|r| r.ret).collect();
-    let ma10: f64 = log[n.saturating_sub(10)..]
-        .iter()
-        .map(|r| r.ret)
-        .sum::<f64>()
-        / log[n.saturating_sub(10)..].len() as f64;
-    let (m, s) = crate::rollout::mean_std(&last);
+    let tail = &log[n.saturating_sub(10)..];
+    let ma10: f64 = tail.iter().map(|r| r.ret).sum::<f64>() / tail.len() as f64;
+    let (m, s) = episode::mean_std(&last);
     println!(
-        "trained {:?} ({} parameters) on {} for {} episodes in {:.2} s ({} env steps, {:.2} µs/step)",
-        rc.train.agent,
+        "trained {} ({} parameters) on {} for {} episodes in {:.2} s ({} env steps, {:.2} µs/step)",
+        rc.train.agent.as_str(),
         rc.num_params,
         rc.train.plant,
         n,
@@ -196,6 +365,15 @@ fn print_summary(dir: &Path, rc: &RunConfig, log: &[EpisodeLog], seconds: f64, s
         "training return: last-{} mean {m:.1} ± {s:.1}, final MA(10) {ma10:.1}",
         last.len()
     );
+    let set: Vec<String> = rc
+        .sources
+        .iter()
+        .filter(|(_, src)| src.as_str() != resolve::DEFAULT_SOURCE)
+        .map(|(k, src)| format!("{k} ({src})"))
+        .collect();
+    if !set.is_empty() {
+        println!("options set: {}", set.join(", "));
+    }
     println!(
         "wrote {}/{{config.json, reward_log.csv, timing.json, policy_*.safetensors}}",
         dir.display()
@@ -203,20 +381,18 @@ fn print_summary(dir: &Path, rc: &RunConfig, log: &[EpisodeLog], seconds: f64, s
     println!(
         "evaluate with: cpsbench eval --policy {}/policy_{}.safetensors",
         dir.display(),
-        if rc.train.agent == crate::train::AgentKind::Classical {
-            "classical"
-        } else {
-            "quantum"
-        }
+        rc.train.agent.as_str()
     );
 }
 
+/// The progress bar, and the recorder when `--record` is on.
 struct Progress {
     bar: ProgressBar,
     recent: Vec<f64>,
+    recorder: Option<cpsbench::record::TrainRecorder>,
 }
 
-impl Observer for Progress {
+impl TrainObserver for Progress {
     fn episode_done(&mut self, row: &EpisodeLog) {
         self.recent.push(row.ret);
         let k = self.recent.len().saturating_sub(10);
@@ -224,18 +400,11 @@ impl Observer for Progress {
         self.bar
             .set_message(format!("return {:.0}, MA(10) {ma:.1}", row.ret));
         self.bar.inc(1);
+        if let Some(r) = self.recorder.as_mut() {
+            r.episode_done(row);
+        }
     }
-}
-
-/// Applies the plant file's `[defaults.train]` to every option not given on the command line.
-fn with_plant_defaults(cfg: &TrainConfig, given: &[String]) -> anyhow::Result<TrainConfig> {
-    let spec = spec::resolve(&cfg.plant)?;
-    let Some(defaults) = crate::matrix::plant_train_defaults(&spec) else {
-        return Ok(cfg.clone());
-    };
-    let over: toml::Table = defaults
-        .into_iter()
-        .filter(|(k, _)| !given.contains(k))
-        .collect();
-    crate::matrix::apply_overrides(cfg, &over, &format!("{} [defaults.train]", spec.source))
+    fn episode_observer(&mut self, e: usize) -> Option<&mut dyn episode::Observer> {
+        self.recorder.as_mut()?.episode_observer(e)
+    }
 }

@@ -1,5 +1,5 @@
 //! Training recordings: the learning curve of every episode, and the plant for
-//! a bounded subset of episodes, through the trainer's [`Observer`] hooks.
+//! a bounded subset of episodes, through the trainer's [`TrainObserver`] hooks.
 
 use std::path::Path;
 use std::sync::Arc;
@@ -10,8 +10,9 @@ use rerun::log::TimeColumn;
 
 use super::recorder::Frames;
 use super::{EpisodeStart, RecordMeta, Recorder, path};
+use crate::episode::{self, Episode, StepView};
 use crate::plant::{Backend, Env, PlantSpec};
-use crate::train::{EpisodeLog, Observer};
+use crate::train::{EpisodeLog, TrainObserver};
 
 /// Which training episodes get the plant recorded step by step: the first, the
 /// last and every K-th (K = 50 by default), so a long run stays a few MB.
@@ -42,17 +43,21 @@ struct Row {
     lr: f64,
 }
 
-/// An [`Observer`] that records a training run; [`TrainRecorder::save`] writes it.
+/// A [`TrainObserver`] that records a training run; [`TrainRecorder::save`] writes it.
 pub struct TrainRecorder {
     rec: Recorder,
     every: RecordEvery,
     total: usize,
     seed: u64,
     sigma: f64,
-    horizon: usize,
     /// Recorded episodes whose place on the `step` timeline is not known yet
-    /// (with several episodes per update, their rows arrive after all of them ran).
-    pending: Vec<Frames>,
+    /// (with several episodes per update, their rows arrive after all of them
+    /// ran), with their (terminated, truncated) flags once they have ended.
+    pending: Vec<(Frames, (bool, bool))>,
+    /// The training episode being recorded now.
+    current: usize,
+    /// Its end flags, as the env reported them.
+    current_end: (bool, bool),
     /// Frames of all training episodes before the next row's episode.
     frames_before: i64,
     returns: Vec<f64>,
@@ -86,8 +91,9 @@ impl TrainRecorder {
             total: episodes,
             seed: meta.seed,
             sigma,
-            horizon: spec.horizon(),
             pending: Vec::new(),
+            current: 0,
+            current_end: (false, false),
             frames_before: 0,
             returns: Vec::new(),
             rows: Vec::new(),
@@ -144,47 +150,46 @@ impl TrainRecorder {
     }
 }
 
-impl Observer for TrainRecorder {
-    fn wants_steps(&self, e: usize) -> bool {
-        self.every.wants(e, self.total)
-    }
-
-    fn step(
-        &mut self,
-        e: usize,
-        env: &mut Env,
-        action: Option<usize>,
-        probs: &[f64],
-        readout: Option<&[f64]>,
-        reward: f64,
-    ) {
-        if action.is_none() {
-            if let Some(f) = self.rec.take_current() {
-                self.pending.push(f);
-            }
-            self.rec.begin_episode(EpisodeStart {
-                index: e,
-                seed: crate::train::train_episode_seed(self.seed, e),
-                sigma: self.sigma,
-                label: "training".into(),
-            });
+impl TrainRecorder {
+    /// Parks the episode recorded so far until its row says where it goes.
+    fn park_current(&mut self) {
+        if let Some(f) = self.rec.take_current() {
+            self.pending.push((f, self.current_end));
         }
-        self.rec.step(env, action, probs, readout, reward);
+    }
+}
+
+impl TrainObserver for TrainRecorder {
+    fn episode_observer(&mut self, e: usize) -> Option<&mut dyn episode::Observer> {
+        if !self.every.wants(e, self.total) {
+            return None;
+        }
+        self.park_current();
+        self.current = e;
+        self.current_end = (false, false);
+        self.rec.begin_episode(EpisodeStart {
+            index: e,
+            seed: crate::train::train_episode_seed(self.seed, e),
+            sigma: self.sigma,
+            label: "training".into(),
+        });
+        Some(self)
     }
 
     fn episode_done(&mut self, row: &EpisodeLog) {
-        if let Some(f) = self.rec.take_current() {
-            self.pending.push(f);
-        }
+        self.park_current();
         // Every training episode takes its frames plus one gap value on `step`,
         // recorded or not, exactly as an episode recording lays them out.
         let base = self.frames_before;
         self.frames_before += row.length as i64 + 2;
-        if let Some(k) = self.pending.iter().position(|f| f.index() == row.episode) {
-            let f = self.pending.remove(k);
+        if let Some(k) = self
+            .pending
+            .iter()
+            .position(|(f, _)| f.index() == row.episode)
+        {
+            let (f, (terminated, truncated)) = self.pending.remove(k);
             debug_assert_eq!(f.len(), row.length + 1);
-            let truncated = row.length >= self.horizon;
-            self.rec.queue(&f, base, !truncated, truncated);
+            self.rec.queue(&f, base, terminated, truncated);
         }
         self.returns.push(row.ret);
         let k = self.returns.len().saturating_sub(10);
@@ -198,5 +203,20 @@ impl Observer for TrainRecorder {
             grad_norm: row.grad_norm,
             lr: row.lr,
         });
+    }
+}
+
+/// The steps of a recorded training episode; its end flags are kept until its
+/// row arrives (the recorder lays episodes out only then).
+impl episode::Observer for TrainRecorder {
+    fn on_reset(&mut self, env: &mut Env) {
+        self.rec.step(env, None, &[], None, 0.0);
+    }
+    fn on_step(&mut self, env: &mut Env, s: &StepView) {
+        self.rec
+            .step(env, Some(s.action), s.probs, s.readout, s.reward);
+    }
+    fn on_end(&mut self, _env: &mut Env, ep: &Episode) {
+        self.current_end = (ep.terminated, ep.truncated);
     }
 }

@@ -1,0 +1,95 @@
+//! Library errors name config fields (`lr`, `sigma`, `obs_noise`); on the
+//! command line the user typed flags, so this layer says `--lr`, `--noise`,
+//! `--obs-noise` for values that came from flags.
+
+use cpsbench::train::resolve::{COMMAND_LINE_SOURCE, ResolveError};
+
+/// The noise and fault fields of `NoiseConfig` and the flags that set them.
+const NOISE_FLAGS: &[(&str, &str)] = &[
+    ("sigma", "--noise σ"),
+    ("process_noise", "--process-noise"),
+    ("obs_noise", "--obs-noise"),
+    ("sensor_delay", "--sensor-delay"),
+    ("quantization", "--quantization"),
+    ("sensor_dropout", "--sensor-dropout"),
+    ("actuator_dropout", "--actuator-dropout"),
+    ("dropout_fallback", "--dropout-fallback"),
+    ("actuator_saturation", "--actuator-saturation"),
+];
+
+/// Rewrites a field name at the start of `msg` (`field: …`, `` `field` …``) into its flag.
+fn rename_leading(msg: &str, table: &[(&str, &str)]) -> Option<String> {
+    for (field, flag) in table {
+        for prefix in [format!("`{field}`"), (*field).to_string()] {
+            if let Some(rest) = msg.strip_prefix(&prefix)
+                && (rest.starts_with(' ') || rest.starts_with(':'))
+            {
+                return Some(format!("{flag}{rest}"));
+            }
+        }
+    }
+    None
+}
+
+/// For errors from noise settings given as flags: names the flag instead of the field.
+pub fn noise_flags(e: anyhow::Error) -> anyhow::Error {
+    let msg = format!("{e:#}");
+    match rename_leading(&msg, NOISE_FLAGS) {
+        Some(m) => anyhow::anyhow!(m),
+        None => e,
+    }
+}
+
+/// For errors of a value given as flag `--flag`: `field …` becomes `--flag …`.
+pub fn flag(e: anyhow::Error, field: &str, flag: &str) -> anyhow::Error {
+    let msg = format!("{e:#}");
+    match rename_leading(&msg, &[(field, flag)]) {
+        Some(m) => anyhow::anyhow!(m),
+        None => e,
+    }
+}
+
+/// The text printed for a failed command.
+pub fn for_humans(e: &anyhow::Error) -> String {
+    if let Some(ResolveError::Invalid { layer, error }) = e.downcast_ref::<ResolveError>()
+        && layer == COMMAND_LINE_SOURCE
+    {
+        return format!(
+            "--{} {}, got {}",
+            error.field.replace('_', "-"),
+            error.rule,
+            error.value
+        );
+    }
+    if let Some(ResolveError::Type {
+        layer,
+        field,
+        message,
+    }) = e.downcast_ref::<ResolveError>()
+        && layer == COMMAND_LINE_SOURCE
+    {
+        return format!("--{}: {message}", field.replace('_', "-"));
+    }
+    format!("{e:#}")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn leading_fields_become_flags() {
+        let e = noise_flags(anyhow::anyhow!(
+            "`sigma` must be a finite number ≥ 0, got -1"
+        ));
+        assert_eq!(
+            e.to_string(),
+            "--noise σ must be a finite number ≥ 0, got -1"
+        );
+        let e = noise_flags(anyhow::anyhow!("obs_noise: expected 1 or 4 values, got 2"));
+        assert_eq!(e.to_string(), "--obs-noise: expected 1 or 4 values, got 2");
+        // Only a leading field is renamed, and only a whole word.
+        let e = noise_flags(anyhow::anyhow!("sigmas: no"));
+        assert_eq!(e.to_string(), "sigmas: no");
+    }
+}

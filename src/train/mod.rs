@@ -1,0 +1,440 @@
+//! REINFORCE with baseline, entropy bonus, L2, gradient clipping, Adam and an
+//! exponentially decaying learning rate (paper eq. 12-15, Algorithm 1).
+//!
+//! One update, read top to bottom in [`train`]:
+//! 1. collect `batch_episodes` episodes with aₜ ~ π(·|sₜ) (observation noise σ applied),
+//!    each run by the one episode engine ([`crate::episode::run_episode`]) with a
+//!    [`SamplingActor`] that keeps the policy's activations for step 4;
+//! 2. returns Gₜ = Σₖ γ^{k−t} rₖ;
+//! 3. advantages Aₜ = Gₜ − bₜ with bₜ = 0 (`none`), the mean of every Gₜ in the
+//!    batch (`mean`, a scalar per update; with one episode per update this is the
+//!    per-episode mean), or a learned value V(sₜ) (`value`); optionally
+//!    normalised to zero mean / unit std over the batch;
+//! 4. loss L = (1/N) Σₙ Σₜ [−Aₜ log π(aₜ|sₜ) − β H(π(·|sₜ))] + λ‖θ‖²;
+//! 5. clip ‖∇L‖ to τ, take an Adam step at lr·decay^episode.
+//!
+//! Everything is a pure function of the [`TrainConfig`] and its seed: every
+//! random draw comes from a named stream derived from the seed.
+//!
+//! Submodules: [`config`] (the options and their defaults), [`resolve`] (layering
+//! them with provenance), [`files`] (what a run writes).
+
+pub mod config;
+pub mod files;
+pub mod resolve;
+
+pub use config::{AgentKind, Baseline, ConfigError, TrainConfig, build_policy};
+pub use files::{RunConfig, reward_log_csv, run_dir, save_run};
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use serde::Serialize;
+
+use crate::episode::{self, Actor, Episode, Start, StepView};
+use crate::noise::NoiseConfig;
+use crate::plant::{Env, PlantSpec};
+use crate::policy::mlp::Mlp;
+use crate::policy::{self, Policy};
+use crate::rng::{self, Rng};
+
+/// Adam (Kingma & Ba) with bias correction.
+#[derive(Debug, Clone)]
+pub struct Adam {
+    m: Vec<f64>,
+    v: Vec<f64>,
+    t: i32,
+}
+
+impl Adam {
+    /// Zero moments for `n` parameters.
+    pub fn new(n: usize) -> Self {
+        Adam {
+            m: vec![0.0; n],
+            v: vec![0.0; n],
+            t: 0,
+        }
+    }
+    /// One descent step on `params` along `grad`.
+    pub fn step(&mut self, params: &mut [f64], grad: &[f64], lr: f64) {
+        let (b1, b2, eps): (f64, f64, f64) = (0.9, 0.999, 1e-8);
+        self.t += 1;
+        let c1 = 1.0 - b1.powi(self.t);
+        let c2 = 1.0 - b2.powi(self.t);
+        for i in 0..params.len() {
+            self.m[i] = b1 * self.m[i] + (1.0 - b1) * grad[i];
+            self.v[i] = b2 * self.v[i] + (1.0 - b2) * grad[i] * grad[i];
+            params[i] -= lr * (self.m[i] / c1) / ((self.v[i] / c2).sqrt() + eps);
+        }
+    }
+}
+
+/// One row of `reward_log.csv`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EpisodeLog {
+    /// Episode index (0-based).
+    pub episode: usize,
+    /// Undiscounted return.
+    #[serde(rename = "return")]
+    pub ret: f64,
+    /// Steps.
+    pub length: usize,
+    /// Loss of the update this episode belonged to.
+    pub loss: f64,
+    /// Gradient norm before clipping.
+    pub grad_norm: f64,
+    /// Learning rate used by that update.
+    pub lr: f64,
+    /// Cumulative environment steps so far.
+    pub env_steps: usize,
+}
+
+/// What a training run produced.
+pub struct TrainOutcome {
+    /// The trained policy.
+    pub policy: Box<dyn Policy>,
+    /// One row per episode.
+    pub log: Vec<EpisodeLog>,
+    /// Wall-clock seconds spent training (not part of any deterministic file).
+    pub seconds: f64,
+    /// Total environment steps.
+    pub env_steps: usize,
+}
+
+/// What a training run shows the outside: progress bars, recordings.
+pub trait TrainObserver {
+    /// Called after every episode's update with its log row.
+    fn episode_done(&mut self, _row: &EpisodeLog) {}
+    /// A step observer for training episode `e`, if this observer wants to see
+    /// its steps (a recorder picks a few episodes); `None` skips them cheaply.
+    fn episode_observer(&mut self, _e: usize) -> Option<&mut dyn episode::Observer> {
+        None
+    }
+}
+
+/// A training observer that does nothing.
+pub struct Quiet;
+impl TrainObserver for Quiet {}
+
+/// What the sampling actor keeps of an episode for the update.
+#[derive(Default)]
+struct Trajectory {
+    obs: Vec<f64>,
+    /// π(·|sₜ) as sampled from (including any readout noise), flattened.
+    probs: Vec<f64>,
+    /// The policy's per-step activation cache, flattened.
+    cache: Vec<f64>,
+    actions: Vec<usize>,
+}
+
+/// The training actor: aₜ ~ π(·|sₜ), keeping sₜ, π(·|sₜ), aₜ and the policy's
+/// activations, so the update needs no second forward pass.
+pub struct SamplingActor<'a> {
+    policy: &'a mut dyn Policy,
+    actions: &'a mut Rng,
+    readout: &'a mut Rng,
+    logits: Vec<f64>,
+    probs: Vec<f64>,
+    tr: Trajectory,
+}
+
+impl Actor for SamplingActor<'_> {
+    fn act(&mut self, obs: &[f64], _t: usize) -> anyhow::Result<usize> {
+        let c0 = self.tr.cache.len();
+        self.tr.cache.resize(c0 + self.policy.cache_len(), 0.0);
+        self.policy.logits_cached(
+            obs,
+            Some(&mut *self.readout),
+            &mut self.logits,
+            &mut self.tr.cache[c0..],
+        );
+        policy::softmax(&self.logits, &mut self.probs);
+        let a = rng::categorical(self.actions, &self.probs);
+        self.tr.obs.extend_from_slice(obs);
+        self.tr.probs.extend_from_slice(&self.probs);
+        self.tr.actions.push(a);
+        Ok(a)
+    }
+    fn probs(&self) -> &[f64] {
+        &self.probs
+    }
+    fn readout(&self) -> Option<&[f64]> {
+        self.policy.last_readout()
+    }
+}
+
+/// The rewards of an episode, collected as it runs.
+#[derive(Default)]
+struct Rewards(Vec<f64>);
+
+impl episode::Observer for Rewards {
+    fn on_step(&mut self, _env: &mut Env, s: &StepView) {
+        self.0.push(s.reward);
+    }
+}
+
+/// One episode of a batch: what the actor kept and what the env paid.
+struct Collected {
+    tr: Trajectory,
+    rewards: Vec<f64>,
+}
+
+/// Seed of training episode `e` (disjoint streams from evaluation, which uses "eval").
+pub fn train_episode_seed(seed: u64, e: usize) -> u64 {
+    rng::mix(rng::fnv1a(b"train-episode") ^ episode::episode_seed(seed, e as u64))
+}
+
+/// The learned value baseline V(s) and its optimiser, with the predictions and
+/// activations of the current batch (the value update backpropagates from them).
+struct ValueBaseline {
+    net: Mlp,
+    adam: Adam,
+    pred: Vec<f64>,
+    cache: Vec<f64>,
+}
+
+/// Trains a policy with REINFORCE according to `cfg`, and returns it with its log.
+pub fn train(
+    cfg: &TrainConfig,
+    spec: Arc<PlantSpec>,
+    extra_noise: &NoiseConfig,
+    observer: &mut dyn TrainObserver,
+) -> anyhow::Result<TrainOutcome> {
+    cfg.validate()?;
+    let noise = NoiseConfig {
+        sigma: cfg.noise,
+        ..extra_noise.clone()
+    };
+    let mut env = Env::new(spec.clone(), cfg.backend, &noise)?;
+    let mut init_rng = rng::stream(cfg.seed, "policy-init");
+    let mut policy = build_policy(cfg, &spec, &mut init_rng)?;
+    let mut value = (cfg.baseline == Baseline::Value).then(|| {
+        let net = Mlp::new(spec.obs_dim(), 64, 1, &mut init_rng);
+        let adam = Adam::new(net.num_params());
+        ValueBaseline {
+            net,
+            adam,
+            pred: Vec::new(),
+            cache: Vec::new(),
+        }
+    });
+    let mut act_rng = rng::stream(cfg.seed, "actions");
+    let mut readout_rng = rng::stream(cfg.seed, "readout-noise");
+    let mut adam = Adam::new(policy.num_params());
+    let mut log = Vec::with_capacity(cfg.episodes);
+    let start = Instant::now();
+    let mut env_steps = 0usize;
+    let mut e = 0usize;
+    while e < cfg.episodes {
+        let n = cfg.batch_episodes.min(cfg.episodes - e);
+        let lr = cfg.lr * cfg.lr_decay.powi(e as i32);
+        // 1. Collect the batch.
+        let mut batch = Vec::with_capacity(n);
+        for ep in e..e + n {
+            let mut actor = SamplingActor {
+                logits: vec![0.0; policy.num_actions()],
+                probs: vec![0.0; policy.num_actions()],
+                policy: policy.as_mut(),
+                actions: &mut act_rng,
+                readout: &mut readout_rng,
+                tr: Trajectory::default(),
+            };
+            let mut rewards = Rewards::default();
+            let from = Start::Seed(train_episode_seed(cfg.seed, ep));
+            let _: Episode = match observer.episode_observer(ep) {
+                Some(o) => {
+                    episode::run_episode(&mut env, &mut actor, from, &mut (&mut rewards, o))?
+                }
+                None => episode::run_episode(&mut env, &mut actor, from, &mut rewards)?,
+            };
+            env_steps += actor.tr.actions.len();
+            batch.push(Collected {
+                tr: actor.tr,
+                rewards: rewards.0,
+            });
+        }
+        // 2-3. Returns and advantages.
+        let returns: Vec<Vec<f64>> = batch
+            .iter()
+            .map(|c| discounted_returns(&c.rewards, cfg.gamma))
+            .collect();
+        let mut adv = advantages(cfg, &batch, &returns, value.as_mut());
+        if cfg.normalize_advantages {
+            normalize(&mut adv);
+        }
+        // 4-5. The policy step, then the value baseline's.
+        let (loss, norm) = policy_step(cfg, policy.as_mut(), &mut adam, &batch, &adv, lr);
+        if let Some(v) = value.as_mut() {
+            value_step(cfg, v, &batch, &returns);
+        }
+        let mut steps_so_far = env_steps - batch.iter().map(|c| c.tr.actions.len()).sum::<usize>();
+        for (b, c) in batch.iter().enumerate() {
+            steps_so_far += c.tr.actions.len();
+            let row = EpisodeLog {
+                episode: e + b,
+                ret: c.rewards.iter().sum(),
+                length: c.tr.actions.len(),
+                loss,
+                grad_norm: norm,
+                lr,
+                env_steps: steps_so_far,
+            };
+            observer.episode_done(&row);
+            log.push(row);
+        }
+        e += n;
+    }
+    Ok(TrainOutcome {
+        policy,
+        log,
+        seconds: start.elapsed().as_secs_f64(),
+        env_steps,
+    })
+}
+
+/// Gₜ = Σₖ γ^{k−t} rₖ.
+fn discounted_returns(rewards: &[f64], gamma: f64) -> Vec<f64> {
+    let mut g = vec![0.0; rewards.len()];
+    let mut acc = 0.0;
+    for t in (0..rewards.len()).rev() {
+        acc = rewards[t] + gamma * acc;
+        g[t] = acc;
+    }
+    g
+}
+
+/// Aₜ = Gₜ − bₜ for the configured baseline.
+fn advantages(
+    cfg: &TrainConfig,
+    batch: &[Collected],
+    returns: &[Vec<f64>],
+    value: Option<&mut ValueBaseline>,
+) -> Vec<Vec<f64>> {
+    match (cfg.baseline, value) {
+        (Baseline::Mean, _) => {
+            let all: Vec<f64> = returns.iter().flatten().cloned().collect();
+            let m = all.iter().sum::<f64>() / all.len() as f64;
+            returns
+                .iter()
+                .map(|g| g.iter().map(|x| x - m).collect())
+                .collect()
+        }
+        (Baseline::Value, Some(v)) => {
+            // V(sₜ) once per step, keeping the activations: the value update
+            // (same parameters) backpropagates from them.
+            let d = v.net.obs_dim();
+            let vc = v.net.cache_len();
+            v.pred.clear();
+            v.cache.clear();
+            let mut out = [0.0];
+            let mut adv = Vec::with_capacity(batch.len());
+            for (c, g) in batch.iter().zip(returns) {
+                let mut a = Vec::with_capacity(g.len());
+                for (t, gt) in g.iter().enumerate() {
+                    let c0 = v.cache.len();
+                    v.cache.resize(c0 + vc, 0.0);
+                    v.net.logits_cached(
+                        &c.tr.obs[t * d..(t + 1) * d],
+                        None,
+                        &mut out,
+                        &mut v.cache[c0..],
+                    );
+                    v.pred.push(out[0]);
+                    a.push(gt - out[0]);
+                }
+                adv.push(a);
+            }
+            adv
+        }
+        _ => returns.to_vec(),
+    }
+}
+
+/// Zero mean, unit std over the whole batch.
+fn normalize(adv: &mut [Vec<f64>]) {
+    let all: Vec<f64> = adv.iter().flatten().cloned().collect();
+    let m = all.iter().sum::<f64>() / all.len() as f64;
+    let sd = (all.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / all.len() as f64).sqrt();
+    for a in adv.iter_mut().flatten() {
+        *a = (*a - m) / (sd + 1e-8);
+    }
+}
+
+/// The policy-gradient loss, its gradient (L2 added, norm clipped) and one Adam
+/// step; returns (loss, gradient norm before clipping). A non-finite gradient
+/// skips the step.
+fn policy_step(
+    cfg: &TrainConfig,
+    policy: &mut dyn Policy,
+    adam: &mut Adam,
+    batch: &[Collected],
+    adv: &[Vec<f64>],
+    lr: f64,
+) -> (f64, f64) {
+    let (d, k, cache_len) = (policy.obs_dim(), policy.num_actions(), policy.cache_len());
+    let mut grad = vec![0.0; policy.num_params()];
+    let mut dl = vec![0.0; k];
+    let mut loss = 0.0;
+    let inv_n = 1.0 / batch.len() as f64;
+    for (c, a_t) in batch.iter().zip(adv) {
+        let tr = &c.tr;
+        for (t, &a) in tr.actions.iter().enumerate() {
+            let s = &tr.obs[t * d..(t + 1) * d];
+            // The parameters have not changed since the rollout: reuse its π(·|sₜ).
+            let probs = &tr.probs[t * k..(t + 1) * k];
+            loss += inv_n
+                * (-a_t[t] * probs[a].max(1e-300).ln() - cfg.entropy * policy::entropy(probs));
+            // ∂L/∂logits = −A (onehot − π) − β ∂H/∂logits, scaled by 1/N.
+            policy::dlogprob_dlogits(probs, a, &mut dl);
+            for x in dl.iter_mut() {
+                *x *= -a_t[t] * inv_n;
+            }
+            policy::add_dentropy_dlogits(probs, -cfg.entropy * inv_n, &mut dl);
+            policy.backward_cached(
+                s,
+                &tr.cache[t * cache_len..(t + 1) * cache_len],
+                &dl,
+                &mut grad,
+            );
+        }
+    }
+    if cfg.l2 > 0.0 {
+        let p = policy.params();
+        loss += cfg.l2 * p.iter().map(|x| x * x).sum::<f64>();
+        for (g, x) in grad.iter_mut().zip(p) {
+            *g += 2.0 * cfg.l2 * x;
+        }
+    }
+    let norm = grad.iter().map(|g| g * g).sum::<f64>().sqrt();
+    if norm > cfg.clip {
+        let s = cfg.clip / norm;
+        grad.iter_mut().for_each(|g| *g *= s);
+    }
+    if norm.is_finite() {
+        adam.step(policy.params_mut(), &grad, lr);
+    }
+    (loss, norm)
+}
+
+/// One MSE step of the value baseline on this batch's returns.
+fn value_step(cfg: &TrainConfig, v: &mut ValueBaseline, batch: &[Collected], returns: &[Vec<f64>]) {
+    let d = v.net.obs_dim();
+    let mut vg = vec![0.0; v.net.num_params()];
+    let vc = v.net.cache_len();
+    let count: usize = batch.iter().map(|c| c.tr.actions.len()).sum();
+    let mut i = 0;
+    for (c, g) in batch.iter().zip(returns) {
+        for (t, gt) in g.iter().enumerate() {
+            let s = &c.tr.obs[t * d..(t + 1) * d];
+            let cache = &v.cache[i * vc..(i + 1) * vc];
+            v.net
+                .backward_cached(s, cache, &[2.0 * (v.pred[i] - gt) / count as f64], &mut vg);
+            i += 1;
+        }
+    }
+    let vn = vg.iter().map(|x| x * x).sum::<f64>().sqrt();
+    if vn > cfg.clip {
+        vg.iter_mut().for_each(|x| *x *= cfg.clip / vn);
+    }
+    v.adam.step(v.net.params_mut(), &vg, cfg.value_lr);
+}

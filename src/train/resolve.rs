@@ -1,0 +1,224 @@
+//! One config resolver with provenance, used by `cpsbench train` and by every
+//! matrix cell, so the same options give the same `config.json`.
+//!
+//! A [`TrainConfig`] is built from layers, each a set of *explicitly given*
+//! values with a label saying where they came from. Later layers win:
+//!
+//! ```text
+//! built-in defaults < plant [defaults.train] < preset < matrix agent table < command line / cell
+//! ```
+//!
+//! A value that is given always beats one that is not, even when it equals the
+//! built-in default (`lr = 0.005` in a preset beats a plant's `lr = 0.01`).
+//! [`Resolved::sources`] records, for every field, the label of the layer it
+//! came from (or [`DEFAULT_SOURCE`]); `config.json` stores it as `"sources"`.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+use serde_json::{Map, Value};
+
+use super::config::{ConfigError, TrainConfig};
+use crate::plant::PlantSpec;
+
+/// The source label of values nobody set.
+pub const DEFAULT_SOURCE: &str = "default";
+/// The source label of values given as command-line flags.
+pub const COMMAND_LINE_SOURCE: &str = "command line";
+
+/// Explicitly given values and where they came from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Layer {
+    /// Where these values came from, e.g. `preset mlp-64`, `plant acrobot [defaults.train] (envs/acrobot.toml)`.
+    pub source: String,
+    /// Field name → value, as [`TrainConfig`] serialises it.
+    pub values: Map<String, Value>,
+}
+
+impl Layer {
+    /// A layer from a TOML table (a preset, a matrix agent table, a plant's `[defaults.train]`).
+    pub fn from_toml(source: impl Into<String>, table: &toml::Table) -> Self {
+        let values = match serde_json::to_value(table) {
+            Ok(Value::Object(m)) => m,
+            _ => Map::new(),
+        };
+        Layer {
+            source: source.into(),
+            values,
+        }
+    }
+
+    /// A layer from already-typed values.
+    pub fn new(source: impl Into<String>, values: Map<String, Value>) -> Self {
+        Layer {
+            source: source.into(),
+            values,
+        }
+    }
+
+    /// The layer of a plant's `[defaults.train]`, if it has one.
+    pub fn plant_defaults(spec: &PlantSpec) -> Option<Self> {
+        let t = crate::matrix::plant_train_defaults(spec)?;
+        Some(Layer::from_toml(
+            format!("plant {} [defaults.train] ({})", spec.name(), spec.source),
+            &t,
+        ))
+    }
+}
+
+/// The layer of a built-in agent preset (`assets/agents.toml`), labelled `preset NAME`.
+pub fn preset_layer(name: &str) -> anyhow::Result<Layer> {
+    let presets: toml::Table = toml::from_str(crate::matrix::AGENT_PRESETS)?;
+    match presets.get(name).and_then(|v| v.as_table()) {
+        Some(t) => Ok(Layer::from_toml(format!("preset {name}"), t)),
+        None => anyhow::bail!(
+            "unknown preset `{name}`; presets: {}",
+            presets.keys().cloned().collect::<Vec<_>>().join(", ")
+        ),
+    }
+}
+
+/// A resolved configuration and the source of each of its fields.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Resolved {
+    /// The configuration, validated.
+    pub config: TrainConfig,
+    /// Field → label of the layer that set it, or [`DEFAULT_SOURCE`].
+    pub sources: BTreeMap<String, String>,
+}
+
+/// Why layers did not resolve: names the field and the layer it came from.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ResolveError {
+    /// A layer names a field [`TrainConfig`] does not have.
+    #[error("{layer}: unknown option `{field}` (options: {known})")]
+    Unknown {
+        /// The layer's label.
+        layer: String,
+        /// The unknown key.
+        field: String,
+        /// The known keys.
+        known: String,
+    },
+    /// A value of the wrong type (a string for a number, an unknown enum name…).
+    #[error("{layer}: `{field}`: {message}")]
+    Type {
+        /// The layer's label.
+        layer: String,
+        /// The field.
+        field: String,
+        /// What serde said.
+        message: String,
+    },
+    /// A value out of range.
+    #[error("{layer}: {error}")]
+    Invalid {
+        /// Label of the layer that set the field ([`DEFAULT_SOURCE`] if none did).
+        layer: String,
+        /// The rule it broke.
+        error: ConfigError,
+    },
+}
+
+/// The names of every [`TrainConfig`] field, in declaration order.
+pub fn field_names() -> Vec<String> {
+    match serde_json::to_value(TrainConfig::default()) {
+        Ok(Value::Object(m)) => m.keys().cloned().collect(),
+        _ => Vec::new(),
+    }
+}
+
+/// Resolves `layers` (lowest precedence first) over the built-in defaults.
+pub fn resolve(layers: &[Layer]) -> Result<Resolved, ResolveError> {
+    let Ok(Value::Object(mut merged)) = serde_json::to_value(TrainConfig::default()) else {
+        unreachable!("TrainConfig serialises to an object")
+    };
+    let mut sources: BTreeMap<String, String> = merged
+        .keys()
+        .map(|k| (k.clone(), DEFAULT_SOURCE.to_string()))
+        .collect();
+    for layer in layers {
+        for (k, v) in &layer.values {
+            if !merged.contains_key(k) {
+                return Err(ResolveError::Unknown {
+                    layer: layer.source.clone(),
+                    field: k.clone(),
+                    known: sources.keys().cloned().collect::<Vec<_>>().join(", "),
+                });
+            }
+            // Check each value on its own, so a type error names its layer.
+            let mut probe = merged.clone();
+            probe.insert(k.clone(), v.clone());
+            if let Err(e) = serde_json::from_value::<TrainConfig>(Value::Object(probe)) {
+                return Err(ResolveError::Type {
+                    layer: layer.source.clone(),
+                    field: k.clone(),
+                    message: e.to_string(),
+                });
+            }
+            merged.insert(k.clone(), v.clone());
+            sources.insert(k.clone(), layer.source.clone());
+        }
+    }
+    let config: TrainConfig =
+        serde_json::from_value(Value::Object(merged)).map_err(|e| ResolveError::Type {
+            layer: "resolved configuration".into(),
+            field: String::new(),
+            message: e.to_string(),
+        })?;
+    config.validate().map_err(|error| ResolveError::Invalid {
+        layer: sources[error.field].clone(),
+        error,
+    })?;
+    Ok(Resolved { config, sources })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    fn layer(source: &str, v: Value) -> Layer {
+        Layer::new(source, v.as_object().unwrap().clone())
+    }
+
+    #[test]
+    fn an_explicit_value_beats_a_lower_layer_even_when_it_equals_the_default() {
+        let r = resolve(&[
+            layer("plant", json!({"lr": 0.01, "episodes": 600})),
+            layer("preset", json!({"lr": 0.005})),
+        ])
+        .unwrap();
+        assert_eq!(r.config.lr, 0.005);
+        assert_eq!(r.config.episodes, 600);
+        assert_eq!(r.sources["lr"], "preset");
+        assert_eq!(r.sources["episodes"], "plant");
+        assert_eq!(r.sources["gamma"], DEFAULT_SOURCE);
+        assert_eq!(r.sources.len(), field_names().len());
+    }
+
+    #[test]
+    fn errors_name_the_field_and_its_layer() {
+        let e = resolve(&[layer("agents.x in m.toml", json!({"hidden": 0}))]).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "agents.x in m.toml: `hidden` must be at least 1, got 0"
+        );
+        let e = resolve(&[layer("p", json!({"lrr": 1.0}))]).unwrap_err();
+        assert!(e.to_string().starts_with("p: unknown option `lrr`"), "{e}");
+        let e = resolve(&[layer("p", json!({"readout": "zz"}))]).unwrap_err();
+        assert!(e.to_string().starts_with("p: `readout`: "), "{e}");
+        let e = resolve(&[layer("p", json!({"lr": "fast"}))]).unwrap_err();
+        assert!(e.to_string().starts_with("p: `lr`: "), "{e}");
+    }
+
+    #[test]
+    fn integers_are_accepted_for_float_fields() {
+        let r = resolve(&[Layer::from_toml(
+            "t",
+            &toml::from_str::<toml::Table>("lr = 1\nclip = 2").unwrap(),
+        )])
+        .unwrap();
+        assert_eq!((r.config.lr, r.config.clip), (1.0, 2.0));
+    }
+}
