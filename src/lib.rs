@@ -5,18 +5,33 @@
 //! The pipeline, one module per stage:
 //!
 //! ```text
-//! envs/*.toml ──► plant (rapier2d world) ──► noise (w_t, v_t, faults) ──► observation y_t
-//!                      ▲                                                     │
-//!                      └──── action u_t ◄── policy (MLP | VQC) ◄─────────────┘
-//! episodes ──► train (REINFORCE) ──► eval (M rollouts × σ sweep) ──► matrix ──► report, record
+//! envs/*.toml ──► plant::spec (schema, validation) ──► resolved plant model
+//!                     ──► plant (rapier2d world | closed-form reference), process noise w_t
+//! actuator channel (dropout, saturation) ◄── action u_t ◄── episode::Actor (MLP | VQC | controller)
+//! sensor channel (v_t, σ, quantisation, delay, dropout) ──► observation y_t ──► episode::Actor
+//! episode::run_episode: env + actor + observers (trainer buffer, recorder, CSV dump)
+//! train (REINFORCE; config resolved with provenance) ──► eval (M rollouts × σ) ──► matrix ──► report, record
 //! ```
 //!
+//! - [`plant`]: plant files, the backends and the Gymnasium-style [`plant::Env`];
+//! - [`noise`]: the paper's eq. (1) noise and the CPS faults, as sensor and actuator channels;
+//! - [`episode`]: the one episode loop, [`episode::Actor`] and [`episode::Observer`];
+//! - [`policy`]: the [`policy::Policy`] trait, the MLP and the VQC on our statevector simulator;
+//! - [`train`]: REINFORCE, its [`train::TrainConfig`] and the layered config resolver;
+//! - [`eval`]: the evaluation protocol; [`matrix`]: benchmark matrices; [`report`]: tables
+//!   and plots; [`record`]: Rerun recordings.
+//!
+//! The command line is not part of the library: the `cpsbench` binary maps its
+//! flags onto these types, and library errors name config fields (`lr`, `sigma`).
+//!
 //! ```no_run
+//! use cpsbench::episode::{NoObserver, RandomActor, Start, run_episode};
 //! use cpsbench::plant::{Backend, Env};
+//!
 //! let mut env = Env::open("cartpole", Backend::Rapier).unwrap();
-//! let obs = env.reset(0);
-//! let step = env.step(1).unwrap();
-//! println!("{obs:?} -> {:?} reward {}", step.obs, step.reward);
+//! let mut actor = RandomActor::new(cpsbench::rng::stream(0, "random-policy"), env.num_actions());
+//! let ep = run_episode(&mut env, &mut actor, Start::Seed(0), &mut NoObserver).unwrap();
+//! println!("return {} after {} steps", ep.ret, ep.length);
 //! ```
 
 pub mod episode;

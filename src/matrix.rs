@@ -28,10 +28,10 @@ use crate::io::{fmt_f64, write_json, write_text};
 use crate::noise::NoiseConfig;
 use crate::plant::{PlantSpec, spec};
 use crate::rng;
+use crate::train::resolve::{self, Layer};
 use crate::train::{self, TrainConfig};
 
-/// The agent presets shipped with cpsbench (`assets/agents.toml`).
-pub const AGENT_PRESETS: &str = include_str!("../assets/agents.toml");
+pub use crate::train::resolve::{AGENT_PRESETS, preset_names};
 
 /// `record = ...` in a matrix file.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -100,8 +100,13 @@ pub struct Matrix {
     pub seed: u64,
     /// Plant names.
     pub plants: Vec<String>,
-    /// Agent name → its options (before the cell sets plant, seed and noise).
+    /// Agent name → its options resolved without a plant (before the cell sets
+    /// plant, seed and noise, and before a plant's `[defaults.train]` applies).
     pub agents: BTreeMap<String, TrainConfig>,
+    /// Agent name → the layers that define it (its preset, its `[[agents]]` table),
+    /// which every cell resolves over the plant's `[defaults.train]`.
+    #[serde(default)]
+    pub agent_layers: BTreeMap<String, Vec<Layer>>,
     /// Agents in declared order.
     pub agent_order: Vec<String>,
     /// Training seeds.
@@ -135,37 +140,10 @@ pub struct Cell {
     pub train_noise: f64,
     /// The full training config (seed already derived).
     pub config: TrainConfig,
+    /// Where each value of `config` came from.
+    pub sources: BTreeMap<String, String>,
     /// Seed of the evaluation episodes.
     pub eval_seed: u64,
-}
-
-fn presets() -> BTreeMap<String, toml::Table> {
-    let t: toml::Table = toml::from_str(AGENT_PRESETS).expect("assets/agents.toml parses");
-    t.into_iter()
-        .filter_map(|(k, v)| v.as_table().map(|t| (k, t.clone())))
-        .collect()
-}
-
-/// Names of the built-in agent presets.
-pub fn preset_names() -> Vec<String> {
-    presets().into_keys().collect()
-}
-
-/// Applies TOML overrides onto a TrainConfig, naming `what` and the field on error.
-pub fn apply_overrides(
-    base: &TrainConfig,
-    over: &toml::Table,
-    what: &str,
-) -> anyhow::Result<TrainConfig> {
-    let mut v = toml::Table::try_from(base).context("serialise config")?;
-    for (k, val) in over {
-        v.insert(k.clone(), val.clone());
-    }
-    let cfg: TrainConfig = toml::Value::Table(v)
-        .try_into()
-        .map_err(|e: toml::de::Error| anyhow::anyhow!("{what}: {}", e.message()))?;
-    cfg.validate().map_err(|e| anyhow::anyhow!("{what}: {e}"))?;
-    Ok(cfg)
 }
 
 impl Matrix {
@@ -218,36 +196,32 @@ impl Matrix {
         for p in &m.plants {
             spec::resolve(p).map_err(|e| bad(format!("plant `{p}`: {e:#}")))?;
         }
-        let presets = presets();
         let mut agents = BTreeMap::new();
+        let mut agent_layers = BTreeMap::new();
         let mut order = Vec::new();
-        let mut add = |name: String, over: toml::Table| -> anyhow::Result<()> {
-            for forbidden in ["plant", "seed", "noise"] {
-                if over.contains_key(forbidden) {
-                    return Err(bad(format!(
-                        "agent `{name}` sets `{forbidden}`, which each cell sets itself (use matrix.plants / seeds / train_noise)"
-                    )));
+        let mut add = |name: String, layers: Vec<Layer>| -> anyhow::Result<()> {
+            for l in &layers {
+                for forbidden in ["plant", "seed", "noise"] {
+                    if l.values.contains_key(forbidden) {
+                        return Err(bad(format!(
+                            "agent `{name}` sets `{forbidden}` ({}), which each cell sets itself (use matrix.plants / seeds / train_noise)",
+                            l.source
+                        )));
+                    }
                 }
             }
-            let cfg = apply_overrides(
-                &TrainConfig::default(),
-                &over,
-                &format!("{source}: agent `{name}`"),
-            )?;
+            // Resolved once without a plant: checks every value now, names its layer.
+            let cfg = resolve::resolve(&layers)?.config;
             if agents.insert(name.clone(), cfg).is_some() {
                 return Err(bad(format!("agent `{name}` is declared twice")));
             }
+            agent_layers.insert(name.clone(), layers);
             order.push(name);
             Ok(())
         };
         for a in &m.agents {
-            let p = presets.get(a).ok_or_else(|| {
-                bad(format!(
-                    "unknown agent `{a}` in `matrix.agents`; presets: {}",
-                    preset_names().join(", ")
-                ))
-            })?;
-            add(a.clone(), p.clone())?;
+            let p = resolve::preset_layer(a).map_err(|e| bad(format!("`matrix.agents`: {e:#}")))?;
+            add(a.clone(), vec![p])?;
         }
         for t in &f.agents {
             let mut t = t.clone();
@@ -255,18 +229,16 @@ impl Matrix {
                 Some(toml::Value::String(s)) => s,
                 _ => return Err(bad("every [[agents]] table needs `name = \"...\"`".into())),
             };
-            let mut over = match t.remove("preset") {
-                Some(toml::Value::String(p)) => presets.get(&p).cloned().ok_or_else(|| {
-                    bad(format!(
-                        "agent `{name}`: unknown preset `{p}`; presets: {}",
-                        preset_names().join(", ")
-                    ))
-                })?,
+            let mut layers = Vec::new();
+            match t.remove("preset") {
+                Some(toml::Value::String(p)) => layers.push(
+                    resolve::preset_layer(&p).map_err(|e| bad(format!("agent `{name}`: {e:#}")))?,
+                ),
                 Some(_) => return Err(bad(format!("agent `{name}`: `preset` must be a string"))),
-                None => toml::Table::new(),
-            };
-            over.extend(t);
-            add(name, over)?;
+                None => {}
+            }
+            layers.push(Layer::from_toml(format!("agents.{name} in {source}"), &t));
+            add(name, layers)?;
         }
         if order.is_empty() {
             return Err(bad(
@@ -278,6 +250,7 @@ impl Matrix {
             seed: m.seed,
             plants: m.plants.clone(),
             agents,
+            agent_layers,
             agent_order: order,
             seeds: m.seeds.clone(),
             train_noise: m.train_noise.clone(),
@@ -301,47 +274,40 @@ impl Matrix {
     }
 
     /// Every cell, in declared order (plants × agents × seeds × training noise).
+    ///
+    /// A cell's config resolves: built-in defaults < the plant's `[defaults.train]`
+    /// < the agent's preset < its `[[agents]]` table < the cell's plant, seed and σ.
     pub fn cells(&self) -> anyhow::Result<Vec<Cell>> {
         let mut out = Vec::new();
         for p in &self.plants {
             let s = spec::resolve(p)?;
-            let plant_defaults = plant_train_defaults(&s);
+            let plant_layer = Layer::plant_defaults(&s);
             for a in &self.agent_order {
+                let agent_layers = self
+                    .agent_layers
+                    .get(a)
+                    .ok_or_else(|| anyhow::anyhow!("agent `{a}` has no definition"))?;
                 for seed in &self.seeds {
                     for n in &self.train_noise {
                         let key = format!("{}__{a}__s{seed}__n{n}", s.name());
-                        let base = &self.agents[a];
-                        // Plant defaults apply under the agent's explicit options.
-                        let mut cfg = match &plant_defaults {
-                            Some(d) => {
-                                let explicit = toml::Table::try_from(base)?;
-                                let defaults_cfg = apply_overrides(
-                                    &TrainConfig::default(),
-                                    d,
-                                    &format!("plant `{}` [defaults.train]", s.name()),
-                                )?;
-                                let mut merged = toml::Table::try_from(&defaults_cfg)?;
-                                let default_tbl = toml::Table::try_from(TrainConfig::default())?;
-                                for (k, v) in explicit {
-                                    if default_tbl.get(&k) != Some(&v) {
-                                        merged.insert(k, v);
-                                    }
-                                }
-                                toml::Value::Table(merged).try_into::<TrainConfig>()?
-                            }
-                            None => base.clone(),
+                        let cell_seed = rng::mix(self.seed ^ rng::fnv1a(key.as_bytes()));
+                        let mut layers: Vec<Layer> = plant_layer.iter().cloned().collect();
+                        layers.extend(agent_layers.iter().cloned());
+                        let fixed = serde_json::json!({"plant": p, "noise": n, "seed": cell_seed});
+                        let serde_json::Value::Object(fixed) = fixed else {
+                            unreachable!("a JSON object literal")
                         };
-                        cfg.plant = p.clone();
-                        cfg.noise = *n;
-                        cfg.seed = rng::mix(self.seed ^ rng::fnv1a(key.as_bytes()));
-                        let eval_seed = rng::mix(cfg.seed ^ rng::fnv1a(b"eval"));
+                        layers.push(Layer::new(format!("matrix cell {key}"), fixed));
+                        let r = resolve::resolve(&layers)?;
+                        let eval_seed = rng::mix(r.config.seed ^ rng::fnv1a(b"eval"));
                         out.push(Cell {
                             key,
                             plant: s.name().to_string(),
                             agent: a.clone(),
                             seed: *seed,
                             train_noise: *n,
-                            config: cfg,
+                            config: r.config,
+                            sources: r.sources,
                             eval_seed,
                         });
                     }
@@ -623,7 +589,7 @@ pub fn run_cell(m: &Matrix, cell: &Cell, out: &Path) -> anyhow::Result<(CellResu
         noise: noise.clone(),
         plant_source: spec.source.clone(),
         num_params: outcome.policy.num_params(),
-        sources: BTreeMap::new(),
+        sources: cell.sources.clone(),
     };
     crate::train::save_run(&partial, &rc, &outcome)?;
     write_text(&partial.join("eval.csv"), &eval_csv(&evals))?;

@@ -56,17 +56,14 @@ pub enum Command {
     Reproduce(matrix::ReproduceArgs),
 }
 
-/// Noise and fault flags shared by every command that runs a plant.
+/// Noise and fault flags shared by every command that runs a plant. Unset
+/// flags keep `NoiseConfig::default()` (off) or the plant file's default.
 #[derive(Debug, Clone, Args, Default)]
 pub struct NoiseArgs {
-    /// The paper's observation noise σ: ε ~ N(0, σ²I) added to every observation dimension.
-    #[arg(
-        long,
-        value_name = "SIGMA",
-        default_value_t = 0.0,
-        allow_negative_numbers = true
-    )]
-    pub noise: f64,
+    /// The paper's observation noise σ: ε ~ N(0, σ²I) added to every observation dimension
+    /// [default: 0].
+    #[arg(long, value_name = "SIGMA", allow_negative_numbers = true)]
+    pub noise: Option<f64>,
     /// Process/measurement noise and CPS faults.
     #[command(flatten)]
     pub faults: FaultArgs,
@@ -83,31 +80,22 @@ pub struct FaultArgs {
     /// Default: the plant file's.
     #[arg(long, value_name = "STD[,STD...]")]
     pub obs_noise: Option<String>,
-    /// Sensor delay: the observation the agent gets is this many steps old.
-    #[arg(long, value_name = "STEPS", default_value_t = 0)]
-    pub sensor_delay: usize,
+    /// Sensor delay: the observation the agent gets is this many steps old [default: 0].
+    #[arg(long, value_name = "STEPS")]
+    pub sensor_delay: Option<usize>,
     /// Sensor quantisation resolution per observation dimension (comma list or one value; 0 = off).
     #[arg(long, value_name = "RES[,RES...]")]
     pub quantization: Option<String>,
-    /// Probability that the sensor repeats its previous observation.
-    #[arg(
-        long,
-        value_name = "P",
-        default_value_t = 0.0,
-        allow_negative_numbers = true
-    )]
-    pub sensor_dropout: f64,
-    /// Probability that a commanded action is dropped.
-    #[arg(
-        long,
-        value_name = "P",
-        default_value_t = 0.0,
-        allow_negative_numbers = true
-    )]
-    pub actuator_dropout: f64,
-    /// What a dropped action becomes: the no-op action, or the last applied action.
-    #[arg(long, value_name = "WHAT", default_value = "noop", value_parser = values::dropout_fallback())]
-    pub dropout_fallback: DropoutFallback,
+    /// Probability that the sensor repeats its previous observation [default: 0].
+    #[arg(long, value_name = "P", allow_negative_numbers = true)]
+    pub sensor_dropout: Option<f64>,
+    /// Probability that a commanded action is dropped [default: 0].
+    #[arg(long, value_name = "P", allow_negative_numbers = true)]
+    pub actuator_dropout: Option<f64>,
+    /// What a dropped action becomes: the no-op action, or the last applied action
+    /// [default: noop].
+    #[arg(long, value_name = "WHAT", value_parser = values::dropout_fallback())]
+    pub dropout_fallback: Option<DropoutFallback>,
     /// Clamp every actuator level to ±this value (actuator saturation).
     #[arg(long, value_name = "LEVEL", allow_negative_numbers = true)]
     pub actuator_saturation: Option<f64>,
@@ -116,10 +104,10 @@ pub struct FaultArgs {
 impl NoiseArgs {
     /// Converts the flags into a validated [`NoiseConfig`].
     pub fn to_config(&self) -> anyhow::Result<NoiseConfig> {
-        let cfg = NoiseConfig {
-            sigma: self.noise,
-            ..self.faults.to_config()?
-        };
+        let mut cfg = self.faults.unvalidated()?;
+        if let Some(s) = self.noise {
+            cfg.sigma = s;
+        }
         cfg.validate().map_err(errors::noise_flags)?;
         Ok(cfg)
     }
@@ -128,30 +116,40 @@ impl NoiseArgs {
 impl FaultArgs {
     /// Converts the flags into a validated [`NoiseConfig`] with σ = 0.
     pub fn to_config(&self) -> anyhow::Result<NoiseConfig> {
-        let cfg = NoiseConfig {
-            process_noise: self
-                .process_noise
-                .as_deref()
-                .map(|s| parse_list(s, "--process-noise"))
-                .transpose()?,
-            obs_noise: self
-                .obs_noise
-                .as_deref()
-                .map(|s| parse_list(s, "--obs-noise"))
-                .transpose()?,
-            sigma: 0.0,
-            sensor_delay: self.sensor_delay,
-            quantization: self
-                .quantization
-                .as_deref()
-                .map(|s| parse_list(s, "--quantization"))
-                .transpose()?,
-            sensor_dropout: self.sensor_dropout,
-            actuator_dropout: self.actuator_dropout,
-            dropout_fallback: self.dropout_fallback,
-            actuator_saturation: self.actuator_saturation,
-        };
+        let cfg = self.unvalidated()?;
         cfg.validate().map_err(errors::noise_flags)?;
+        Ok(cfg)
+    }
+
+    /// The flags given, over [`NoiseConfig::default`].
+    fn unvalidated(&self) -> anyhow::Result<NoiseConfig> {
+        let list =
+            |v: &Option<String>, flag: &str| v.as_deref().map(|s| parse_list(s, flag)).transpose();
+        let mut cfg = NoiseConfig::default();
+        if self.process_noise.is_some() {
+            cfg.process_noise = list(&self.process_noise, "--process-noise")?;
+        }
+        if self.obs_noise.is_some() {
+            cfg.obs_noise = list(&self.obs_noise, "--obs-noise")?;
+        }
+        if self.quantization.is_some() {
+            cfg.quantization = list(&self.quantization, "--quantization")?;
+        }
+        if let Some(v) = self.sensor_delay {
+            cfg.sensor_delay = v;
+        }
+        if let Some(v) = self.sensor_dropout {
+            cfg.sensor_dropout = v;
+        }
+        if let Some(v) = self.actuator_dropout {
+            cfg.actuator_dropout = v;
+        }
+        if let Some(v) = self.dropout_fallback {
+            cfg.dropout_fallback = v;
+        }
+        if self.actuator_saturation.is_some() {
+            cfg.actuator_saturation = self.actuator_saturation;
+        }
         Ok(cfg)
     }
 }

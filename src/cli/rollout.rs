@@ -57,8 +57,8 @@ pub fn run(a: RolloutArgs) -> anyhow::Result<()> {
         anyhow::bail!("--episodes must be at least 1");
     }
     let spec = Arc::new(spec::resolve(&a.plant)?);
-    let mut env =
-        Env::new(spec.clone(), a.backend, &a.noise.to_config()?).map_err(errors::noise_flags)?;
+    let noise = a.noise.to_config()?;
+    let mut env = Env::new(spec.clone(), a.backend, &noise).map_err(errors::noise_flags)?;
     let init = a
         .init
         .as_deref()
@@ -112,7 +112,7 @@ pub fn run(a: RolloutArgs) -> anyhow::Result<()> {
             r.begin_episode(cpsbench::record::EpisodeStart {
                 index: e,
                 seed,
-                sigma: a.noise.noise,
+                sigma: noise.sigma,
                 label: String::new(),
             });
         }

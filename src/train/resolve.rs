@@ -66,14 +66,26 @@ impl Layer {
     }
 }
 
-/// The layer of a built-in agent preset (`assets/agents.toml`), labelled `preset NAME`.
+/// The agent presets shipped with cpsbench (`assets/agents.toml`): named sets of
+/// [`TrainConfig`] values, usable as `train --preset NAME` and in matrix files.
+pub const AGENT_PRESETS: &str = include_str!("../../assets/agents.toml");
+
+fn presets() -> toml::Table {
+    toml::from_str(AGENT_PRESETS).expect("assets/agents.toml parses (tested)")
+}
+
+/// Names of the built-in agent presets.
+pub fn preset_names() -> Vec<String> {
+    presets().keys().cloned().collect()
+}
+
+/// The layer of a built-in agent preset, labelled `preset NAME`.
 pub fn preset_layer(name: &str) -> anyhow::Result<Layer> {
-    let presets: toml::Table = toml::from_str(crate::matrix::AGENT_PRESETS)?;
-    match presets.get(name).and_then(|v| v.as_table()) {
+    match presets().get(name).and_then(|v| v.as_table()) {
         Some(t) => Ok(Layer::from_toml(format!("preset {name}"), t)),
         None => anyhow::bail!(
             "unknown preset `{name}`; presets: {}",
-            presets.keys().cloned().collect::<Vec<_>>().join(", ")
+            preset_names().join(", ")
         ),
     }
 }
@@ -210,6 +222,19 @@ mod tests {
         assert!(e.to_string().starts_with("p: `readout`: "), "{e}");
         let e = resolve(&[layer("p", json!({"lr": "fast"}))]).unwrap_err();
         assert!(e.to_string().starts_with("p: `lr`: "), "{e}");
+    }
+
+    #[test]
+    fn every_preset_resolves() {
+        for name in preset_names() {
+            resolve(&[preset_layer(&name).unwrap()]).unwrap_or_else(|e| panic!("{name}: {e}"));
+        }
+        assert!(
+            preset_layer("nope")
+                .unwrap_err()
+                .to_string()
+                .contains("mlp-64")
+        );
     }
 
     #[test]
