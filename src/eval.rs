@@ -55,27 +55,61 @@ pub fn eval_episode_seed(seed: u64, sigma_index: usize, e: usize) -> u64 {
     )
 }
 
-/// Runs evaluation episode `e` of (`seed`, `sigma_index`) on `env`, showing its steps to `observer`.
+/// One evaluation condition: a plant and backend, the noise and faults at σ
+/// (index `sigma_index` of the sweep), the evaluation seed and the action mode.
+#[derive(Debug, Clone)]
+pub struct EvalSetup {
+    /// The plant.
+    pub spec: Arc<PlantSpec>,
+    /// The dynamics backend.
+    pub backend: Backend,
+    /// Process/measurement noise and faults besides σ.
+    pub base_noise: NoiseConfig,
+    /// Observation-noise σ.
+    pub sigma: f64,
+    /// Index of σ in its sweep (part of every episode's seed).
+    pub sigma_index: usize,
+    /// The evaluation seed.
+    pub seed: u64,
+    /// Argmax actions instead of sampled ones.
+    pub greedy: bool,
+}
+
+impl EvalSetup {
+    /// The env of this condition: `base_noise` with σ set.
+    pub fn env(&self) -> anyhow::Result<Env> {
+        let noise = NoiseConfig {
+            sigma: self.sigma,
+            ..self.base_noise.clone()
+        };
+        Env::new(self.spec.clone(), self.backend, &noise)
+    }
+
+    /// Seed of evaluation episode `e`.
+    pub fn episode_seed(&self, e: usize) -> u64 {
+        eval_episode_seed(self.seed, self.sigma_index, e)
+    }
+}
+
+/// Runs evaluation episode `e` of `setup` on `env` (made by [`EvalSetup::env`]),
+/// showing its steps to `observer`.
 ///
 /// Every random draw comes from streams derived from the episode's seed, so
 /// running one episode alone reproduces exactly the episode [`evaluate`] ran
 /// at that index: recordings re-run the best, worst and median episode this way.
-#[allow(clippy::too_many_arguments)]
 pub fn evaluate_episode(
     policy: &mut dyn Policy,
     env: &mut Env,
-    seed: u64,
-    sigma_index: usize,
+    setup: &EvalSetup,
     e: usize,
-    greedy: bool,
     observer: &mut dyn Observer,
 ) -> anyhow::Result<Episode> {
-    let s = eval_episode_seed(seed, sigma_index, e);
+    let s = setup.episode_seed(e);
     let mut actor = PolicyActor::new(
         policy,
         rng::stream(s, "eval-actions"),
         ReadoutStream::Own(rng::stream(s, "eval-readout")),
-        greedy,
+        setup.greedy,
     );
     run_episode(env, &mut actor, Start::Seed(s), observer)
 }
@@ -88,51 +122,22 @@ pub fn is_success(rule: SuccessRule, ep: &Episode) -> bool {
     }
 }
 
-/// The env of an evaluation at σ: `base_noise` (process/measurement noise, faults) with σ set.
-pub fn eval_env(
-    spec: &Arc<PlantSpec>,
-    backend: Backend,
-    base_noise: &NoiseConfig,
-    sigma: f64,
-) -> anyhow::Result<Env> {
-    let noise = NoiseConfig {
-        sigma,
-        ..base_noise.clone()
-    };
-    Env::new(spec.clone(), backend, &noise)
-}
-
-/// Runs M rollouts of `policy` at one σ.
-#[allow(clippy::too_many_arguments)]
+/// Runs M = `episodes` rollouts of `policy` under `setup`.
 pub fn evaluate(
     policy: &mut dyn Policy,
-    spec: &Arc<PlantSpec>,
-    backend: Backend,
-    base_noise: &NoiseConfig,
-    sigma: f64,
-    sigma_index: usize,
+    setup: &EvalSetup,
     episodes: usize,
-    seed: u64,
-    greedy: bool,
 ) -> anyhow::Result<EvalSummary> {
     if episodes == 0 {
         anyhow::bail!("evaluation needs at least 1 episode (`episodes` = 0)");
     }
-    let mut env = eval_env(spec, backend, base_noise, sigma)?;
+    let mut env = setup.env()?;
     let mut returns = Vec::with_capacity(episodes);
     let mut lengths = Vec::with_capacity(episodes);
     let mut successes = 0usize;
     for e in 0..episodes {
-        let r = evaluate_episode(
-            policy,
-            &mut env,
-            seed,
-            sigma_index,
-            e,
-            greedy,
-            &mut NoObserver,
-        )?;
-        if is_success(spec.file.plant.success, &r) {
+        let r = evaluate_episode(policy, &mut env, setup, e, &mut NoObserver)?;
+        if is_success(setup.spec.file.plant.success, &r) {
             successes += 1;
         }
         returns.push(r.ret);
@@ -141,13 +146,13 @@ pub fn evaluate(
     let (mean_return, std_return) = mean_std(&returns);
     let mean_length = lengths.iter().sum::<usize>() as f64 / episodes as f64;
     Ok(EvalSummary {
-        sigma,
+        sigma: setup.sigma,
         episodes,
         mean_return,
         std_return,
         success_rate: successes as f64 / episodes as f64,
         mean_length,
-        greedy,
+        greedy: setup.greedy,
         returns,
         lengths,
     })

@@ -564,17 +564,8 @@ pub fn run_cell(m: &Matrix, cell: &Cell, out: &Path) -> anyhow::Result<(CellResu
     let mut evals = Vec::new();
     let mut eval_steps = 0usize;
     for (j, s) in m.eval_noise.iter().enumerate() {
-        let r = eval::evaluate(
-            outcome.policy.as_mut(),
-            &spec,
-            cell.config.backend,
-            &noise,
-            *s,
-            j,
-            m.eval_episodes,
-            cell.eval_seed,
-            m.greedy,
-        )?;
+        let setup = cell_eval_setup(m, cell, &spec, j, *s);
+        let r = eval::evaluate(outcome.policy.as_mut(), &setup, m.eval_episodes)?;
         eval_steps += r.lengths.iter().sum::<usize>();
         evals.push(r);
     }
@@ -628,6 +619,25 @@ pub fn run_cell(m: &Matrix, cell: &Cell, out: &Path) -> anyhow::Result<(CellResu
     ))
 }
 
+/// The evaluation condition of a cell at σ (index `j` of the sweep).
+fn cell_eval_setup(
+    m: &Matrix,
+    cell: &Cell,
+    spec: &Arc<PlantSpec>,
+    j: usize,
+    sigma: f64,
+) -> eval::EvalSetup {
+    eval::EvalSetup {
+        spec: spec.clone(),
+        backend: cell.config.backend,
+        base_noise: NoiseConfig::default(),
+        sigma,
+        sigma_index: j,
+        seed: cell.eval_seed,
+        greedy: m.greedy,
+    }
+}
+
 /// Records, per σ, the best, worst and median evaluation episode of a cell into
 /// `eval_sigma<σ>.rrd` (re-running those episodes from their seeds), so a big
 /// matrix stays at a few hundred kB of recordings per cell and σ.
@@ -656,19 +666,8 @@ fn record_cell(
         };
         let episodes: Vec<usize> = picks.iter().map(|(i, _)| *i).collect();
         let path = dir.join(format!("eval_sigma{}.rrd", r.sigma));
-        crate::record::record_eval_episodes(
-            &path,
-            policy,
-            spec,
-            cell.config.backend,
-            &NoiseConfig::default(),
-            r.sigma,
-            j,
-            cell.eval_seed,
-            m.greedy,
-            &episodes,
-            &meta,
-        )?;
+        let setup = cell_eval_setup(m, cell, spec, j, r.sigma);
+        crate::record::record_eval_episodes(&path, policy, &setup, &episodes, &meta)?;
     }
     Ok(())
 }

@@ -41,12 +41,11 @@ pub use recorder::Recorder;
 pub use train::{RecordEvery, TrainRecorder};
 
 use std::path::Path;
-use std::sync::Arc;
 
 use rerun::{EntityPath, EntityPathPart};
 
-use crate::noise::NoiseConfig;
-use crate::plant::{Backend, Env, PlantSpec};
+use crate::eval::EvalSetup;
+use crate::plant::Env;
 use crate::policy::Policy;
 
 /// The Rerun version this build writes; the viewer should match it.
@@ -136,46 +135,42 @@ pub fn best_worst_median_labeled(returns: &[f64]) -> Vec<(usize, String)> {
     out
 }
 
-/// Records the chosen evaluation episodes (indices into the M rollouts at this σ) into one .rrd; returns bytes written.
+/// Records the chosen evaluation episodes (indices into the M rollouts of
+/// `setup`) into one .rrd; returns bytes written.
 ///
 /// Each episode is re-run with [`crate::eval::evaluate_episode`], which derives
 /// every draw from the episode's seed, so the recording shows exactly the
 /// episode that [`crate::eval::evaluate`] scored at that index.
-#[allow(clippy::too_many_arguments)]
 pub fn record_eval_episodes(
     path: &Path,
     policy: &mut dyn Policy,
-    spec: &Arc<PlantSpec>,
-    backend: Backend,
-    base_noise: &NoiseConfig,
-    sigma: f64,
-    sigma_index: usize,
-    seed: u64,
-    greedy: bool,
+    setup: &EvalSetup,
     episodes: &[usize],
     meta: &RecordMeta,
 ) -> anyhow::Result<u64> {
-    let mut env = crate::eval::eval_env(spec, backend, base_noise, sigma)?;
+    let mut env = setup.env()?;
     let mut meta = meta.clone();
+    let sigma = setup.sigma;
     if meta.title.is_empty() {
         meta.title = format!(
-            "{} {} eval, σ = {sigma}, seed {seed}{}",
-            spec.name(),
+            "{} {} eval, σ = {sigma}, seed {}{}",
+            setup.spec.name(),
             meta.agent,
-            if greedy { ", greedy" } else { "" }
+            setup.seed,
+            if setup.greedy { ", greedy" } else { "" }
         );
     }
     meta.extra.push(("sigma".into(), sigma.to_string()));
-    meta.extra.push(("greedy".into(), greedy.to_string()));
-    let mut rec = Recorder::new(spec, backend, &meta)?;
+    meta.extra.push(("greedy".into(), setup.greedy.to_string()));
+    let mut rec = Recorder::new(&setup.spec, setup.backend, &meta)?;
     for (k, &e) in episodes.iter().enumerate() {
         rec.begin_episode(EpisodeStart {
             index: e,
-            seed: crate::eval::eval_episode_seed(seed, sigma_index, e),
+            seed: setup.episode_seed(e),
             sigma,
             label: meta.episode_labels.get(k).cloned().unwrap_or_default(),
         });
-        crate::eval::evaluate_episode(policy, &mut env, seed, sigma_index, e, greedy, &mut rec)?;
+        crate::eval::evaluate_episode(policy, &mut env, setup, e, &mut rec)?;
     }
     rec.save(path)
 }

@@ -220,20 +220,17 @@ fn eval_recordings_replay_exactly_the_scored_episodes() {
     let mut policy =
         cpsbench::train::build_policy(&cfg, &spec, &mut cpsbench::rng::stream(5, "policy-init"))
             .unwrap();
-    let base = NoiseConfig::default();
-    let (sigma, j, seed) = (0.1, 1, 7);
-    let summary = cpsbench::eval::evaluate(
-        policy.as_mut(),
-        &spec,
-        Backend::Reference,
-        &base,
-        sigma,
-        j,
-        12,
+    let seed = 7;
+    let setup = cpsbench::eval::EvalSetup {
+        spec: spec.clone(),
+        backend: Backend::Reference,
+        base_noise: NoiseConfig::default(),
+        sigma: 0.1,
+        sigma_index: 1,
         seed,
-        false,
-    )
-    .unwrap();
+        greedy: false,
+    };
+    let summary = cpsbench::eval::evaluate(policy.as_mut(), &setup, 12).unwrap();
     let picks = record::best_worst_median(&summary.returns);
     assert!(!picks.is_empty() && picks.len() <= 3);
     let dir = tempfile::tempdir().unwrap();
@@ -241,13 +238,7 @@ fn eval_recordings_replay_exactly_the_scored_episodes() {
     let bytes = record::record_eval_episodes(
         &file,
         policy.as_mut(),
-        &spec,
-        Backend::Reference,
-        &base,
-        sigma,
-        j,
-        seed,
-        false,
+        &setup,
         &picks,
         &RecordMeta {
             agent: "classical".into(),

@@ -112,18 +112,17 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
     let mut recorded = Vec::new();
     for seed in &seeds {
         for (j, s) in sigmas.iter().enumerate() {
-            let r = eval::evaluate(
-                loaded.policy.as_mut(),
-                &spec,
+            let setup = eval::EvalSetup {
+                spec: spec.clone(),
                 backend,
-                &base,
-                *s,
-                j,
-                a.episodes,
-                *seed,
-                a.greedy,
-            )
-            .map_err(errors::noise_flags)?;
+                base_noise: base.clone(),
+                sigma: *s,
+                sigma_index: j,
+                seed: *seed,
+                greedy: a.greedy,
+            };
+            let r = eval::evaluate(loaded.policy.as_mut(), &setup, a.episodes)
+                .map_err(errors::noise_flags)?;
             if let Some(dir) = &a.record {
                 let picks = cpsbench::record::best_worst_median_labeled(&r.returns);
                 let file = dir.join(format!("eval_seed{seed}_sigma{s}.rrd"));
@@ -142,13 +141,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
                 let bytes = cpsbench::record::record_eval_episodes(
                     &file,
                     loaded.policy.as_mut(),
-                    &spec,
-                    backend,
-                    &base,
-                    *s,
-                    j,
-                    *seed,
-                    a.greedy,
+                    &setup,
                     &episodes,
                     &meta,
                 )?;

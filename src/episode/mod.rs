@@ -90,18 +90,6 @@ impl<O: Observer + ?Sized> Observer for &mut O {
     }
 }
 
-impl<O: Observer + ?Sized> Observer for Box<O> {
-    fn on_reset(&mut self, env: &mut Env) {
-        (**self).on_reset(env)
-    }
-    fn on_step(&mut self, env: &mut Env, step: &StepView) {
-        (**self).on_step(env, step)
-    }
-    fn on_end(&mut self, env: &mut Env, episode: &Episode) {
-        (**self).on_end(env, episode)
-    }
-}
-
 impl<O: Observer> Observer for Option<O> {
     fn on_reset(&mut self, env: &mut Env) {
         if let Some(o) = self {
