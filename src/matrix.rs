@@ -293,11 +293,18 @@ impl Matrix {
                         let cell_seed = rng::mix(self.seed ^ rng::fnv1a(key.as_bytes()));
                         let mut layers: Vec<Layer> = plant_layer.iter().cloned().collect();
                         layers.extend(agent_layers.iter().cloned());
-                        let fixed = serde_json::json!({"plant": p, "noise": n, "seed": cell_seed});
-                        let serde_json::Value::Object(fixed) = fixed else {
-                            unreachable!("a JSON object literal")
+                        #[derive(serde::Serialize)]
+                        struct Fixed<'a> {
+                            plant: &'a str,
+                            noise: f64,
+                            seed: u64,
+                        }
+                        let fixed = Fixed {
+                            plant: p,
+                            noise: *n,
+                            seed: cell_seed,
                         };
-                        layers.push(Layer::new(format!("matrix cell {key}"), fixed));
+                        layers.push(Layer::from_serialize(format!("matrix cell {key}"), &fixed)?);
                         let r = resolve::resolve(&layers)?;
                         let eval_seed = rng::mix(r.config.seed ^ rng::fnv1a(b"eval"));
                         out.push(Cell {

@@ -136,10 +136,10 @@ fn config_json_records_the_source_of_every_value() {
             .unwrap();
     let sources = cfg["sources"].as_object().unwrap();
     let fields = cfg["train"].as_object().unwrap();
-    assert_eq!(
-        sources.keys().collect::<Vec<_>>(),
-        fields.keys().collect::<Vec<_>>()
-    );
+    let set = |m: &serde_json::Map<String, serde_json::Value>| {
+        m.keys().cloned().collect::<std::collections::BTreeSet<_>>()
+    };
+    assert_eq!(set(sources), set(fields));
     assert_eq!(sources["episodes"], "command line");
     assert_eq!(sources["agent"], "preset vqc-paper");
     assert_eq!(sources["gamma"], DEFAULT_SOURCE);

@@ -67,7 +67,7 @@ fn a_horizon_ends_an_episode_as_truncated() {
     // A constant push never brings the mountain car up to its goal, so the
     // episode runs into its 200-step horizon.
     let spec = Arc::new(spec::resolve("mountain-car").unwrap());
-    let mut e = Env::new(spec, Backend::Reference, &NoiseConfig::default()).unwrap();
+    let mut e = Env::new(spec, Backend::Rapier, &NoiseConfig::default()).unwrap();
     let mut t = Tally::default();
     let ep = episode::run_episode(&mut e, &mut ConstantActor(1), Start::Seed(0), &mut t).unwrap();
     assert!(ep.truncated && !ep.terminated, "{ep:?}");

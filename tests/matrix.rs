@@ -210,7 +210,7 @@ fn bad_matrix_files_get_clear_errors() {
         (
             "unknown_agent_kind",
             base.replace("agent = \"classical\"", "agent = \"clasical\""),
-            "agent `mlp-8`",
+            "agents.mlp-8",
         ),
         (
             "empty_seeds",
@@ -238,7 +238,7 @@ fn bad_matrix_files_get_clear_errors() {
         (
             "bad_option",
             base.replace("hidden = 8", "hidden = 0"),
-            "--hidden must be at least 1",
+            "`hidden` must be at least 1",
         ),
         (
             "unknown_plant",

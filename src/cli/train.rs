@@ -212,10 +212,7 @@ pub fn resolve_flags(
     if let Some(p) = preset {
         layers.push(resolve::preset_layer(p)?);
     }
-    let serde_json::Value::Object(given) = serde_json::to_value(flags)? else {
-        anyhow::bail!("the training flags did not serialise to a table");
-    };
-    layers.push(Layer::new(COMMAND_LINE_SOURCE, given));
+    layers.push(Layer::from_serialize(COMMAND_LINE_SOURCE, flags)?);
     Ok(resolve::resolve(&layers)?)
 }
 

@@ -16,7 +16,9 @@
 use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
-use serde_json::{Map, Value};
+// serde-value, not serde_json: a layer must hold NaN and infinities (to reject
+// them with the field's own rule) and seeds up to u64::MAX (beyond TOML's i64).
+use serde_value::Value;
 
 use super::config::{ConfigError, TrainConfig};
 use crate::plant::PlantSpec;
@@ -28,32 +30,90 @@ pub const COMMAND_LINE_SOURCE: &str = "command line";
 
 /// Explicitly given values and where they came from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(from = "LayerRepr")]
 pub struct Layer {
     /// Where these values came from, e.g. `preset mlp-64`, `plant acrobot [defaults.train] (envs/acrobot.toml)`.
     pub source: String,
     /// Field name → value, as [`TrainConfig`] serialises it.
-    pub values: Map<String, Value>,
+    pub values: BTreeMap<String, Value>,
+}
+
+/// A [`Layer`] as read back from `matrix.json`, before its numbers are normalised.
+#[derive(Deserialize)]
+struct LayerRepr {
+    source: String,
+    values: BTreeMap<String, Value>,
+}
+
+impl From<LayerRepr> for Layer {
+    fn from(r: LayerRepr) -> Self {
+        Layer {
+            source: r.source,
+            values: r
+                .values
+                .into_iter()
+                .map(|(k, v)| (k, normalize(v)))
+                .collect(),
+        }
+    }
+}
+
+/// One spelling per number, so a layer equals itself after a JSON round trip
+/// (TOML reads `64` as a signed integer, JSON as an unsigned one).
+fn normalize(v: Value) -> Value {
+    match v {
+        Value::U8(x) => Value::U64(x.into()),
+        Value::U16(x) => Value::U64(x.into()),
+        Value::U32(x) => Value::U64(x.into()),
+        Value::I8(x) => normalize(Value::I64(x.into())),
+        Value::I16(x) => normalize(Value::I64(x.into())),
+        Value::I32(x) => normalize(Value::I64(x.into())),
+        Value::I64(x) if x >= 0 => Value::U64(x as u64),
+        Value::F32(x) => Value::F64(x.into()),
+        Value::Option(Some(x)) => normalize(*x),
+        Value::Seq(xs) => Value::Seq(xs.into_iter().map(normalize).collect()),
+        Value::Map(m) => Value::Map(m.into_iter().map(|(k, v)| (k, normalize(v))).collect()),
+        v => v,
+    }
 }
 
 impl Layer {
     /// A layer from a TOML table (a preset, a matrix agent table, a plant's `[defaults.train]`).
     pub fn from_toml(source: impl Into<String>, table: &toml::Table) -> Self {
-        let values = match serde_json::to_value(table) {
-            Ok(Value::Object(m)) => m,
-            _ => Map::new(),
-        };
+        let values = table
+            .iter()
+            .filter_map(|(k, v)| Some((k.clone(), normalize(serde_value::to_value(v).ok()?))))
+            .collect();
         Layer {
             source: source.into(),
             values,
         }
     }
 
-    /// A layer from already-typed values.
-    pub fn new(source: impl Into<String>, values: Map<String, Value>) -> Self {
-        Layer {
-            source: source.into(),
-            values,
+    /// A layer from any serialisable struct or map of explicitly given values
+    /// (`None` fields of a struct of options are left out).
+    pub fn from_serialize<T: Serialize>(
+        source: impl Into<String>,
+        values: &T,
+    ) -> anyhow::Result<Self> {
+        let source = source.into();
+        let Value::Map(m) = serde_value::to_value(values)? else {
+            anyhow::bail!("{source}: the values are not a table");
+        };
+        let mut out = BTreeMap::new();
+        for (k, v) in m {
+            let Value::String(k) = k else {
+                anyhow::bail!("{source}: a key is not a string");
+            };
+            if v == Value::Option(None) {
+                continue;
+            }
+            out.insert(k, normalize(v));
         }
+        Ok(Layer {
+            source,
+            values: out,
+        })
     }
 
     /// The layer of a plant's `[defaults.train]`, if it has one.
@@ -132,52 +192,73 @@ pub enum ResolveError {
     },
 }
 
-/// The names of every [`TrainConfig`] field, in declaration order.
+/// The built-in defaults as a field → value table.
+fn defaults() -> BTreeMap<String, Value> {
+    Layer::from_serialize(DEFAULT_SOURCE, &TrainConfig::default())
+        .expect("TrainConfig serialises to a table")
+        .values
+}
+
+fn to_config(values: &BTreeMap<String, Value>) -> Result<TrainConfig, String> {
+    let map = values
+        .iter()
+        .map(|(k, v)| (Value::String(k.clone()), v.clone()))
+        .collect();
+    TrainConfig::deserialize(serde_value::ValueDeserializer::<
+        serde_value::DeserializerError,
+    >::new(Value::Map(map)))
+    .map_err(|e| e.to_string())
+}
+
+/// The names of every [`TrainConfig`] field.
 pub fn field_names() -> Vec<String> {
-    match serde_json::to_value(TrainConfig::default()) {
-        Ok(Value::Object(m)) => m.keys().cloned().collect(),
-        _ => Vec::new(),
+    let mut names: Vec<String> = defaults().into_keys().collect();
+    // Unset optional fields are left out of the table; they are fields all the same.
+    for f in ["s_max", "shots"] {
+        if !names.iter().any(|n| n == f) {
+            names.push(f.to_string());
+        }
     }
+    names.sort();
+    names
 }
 
 /// Resolves `layers` (lowest precedence first) over the built-in defaults.
 pub fn resolve(layers: &[Layer]) -> Result<Resolved, ResolveError> {
-    let Ok(Value::Object(mut merged)) = serde_json::to_value(TrainConfig::default()) else {
-        unreachable!("TrainConfig serialises to an object")
-    };
-    let mut sources: BTreeMap<String, String> = merged
-        .keys()
+    let mut merged = defaults();
+    let known = field_names();
+    let mut sources: BTreeMap<String, String> = known
+        .iter()
         .map(|k| (k.clone(), DEFAULT_SOURCE.to_string()))
         .collect();
     for layer in layers {
         for (k, v) in &layer.values {
-            if !merged.contains_key(k) {
+            if !sources.contains_key(k) {
                 return Err(ResolveError::Unknown {
                     layer: layer.source.clone(),
                     field: k.clone(),
-                    known: sources.keys().cloned().collect::<Vec<_>>().join(", "),
+                    known: known.join(", "),
                 });
             }
             // Check each value on its own, so a type error names its layer.
             let mut probe = merged.clone();
             probe.insert(k.clone(), v.clone());
-            if let Err(e) = serde_json::from_value::<TrainConfig>(Value::Object(probe)) {
+            if let Err(message) = to_config(&probe) {
                 return Err(ResolveError::Type {
                     layer: layer.source.clone(),
                     field: k.clone(),
-                    message: e.to_string(),
+                    message,
                 });
             }
             merged.insert(k.clone(), v.clone());
             sources.insert(k.clone(), layer.source.clone());
         }
     }
-    let config: TrainConfig =
-        serde_json::from_value(Value::Object(merged)).map_err(|e| ResolveError::Type {
-            layer: "resolved configuration".into(),
-            field: String::new(),
-            message: e.to_string(),
-        })?;
+    let config = to_config(&merged).map_err(|message| ResolveError::Type {
+        layer: "resolved configuration".into(),
+        field: String::new(),
+        message,
+    })?;
     config.validate().map_err(|error| ResolveError::Invalid {
         layer: sources[error.field].clone(),
         error,
@@ -190,8 +271,8 @@ mod tests {
     use super::*;
     use serde_json::json;
 
-    fn layer(source: &str, v: Value) -> Layer {
-        Layer::new(source, v.as_object().unwrap().clone())
+    fn layer(source: &str, v: serde_json::Value) -> Layer {
+        Layer::from_serialize(source, &v).unwrap()
     }
 
     #[test]
@@ -235,6 +316,26 @@ mod tests {
                 .to_string()
                 .contains("mlp-64")
         );
+    }
+
+    #[test]
+    fn non_finite_values_and_huge_seeds_survive_to_validation() {
+        let t: toml::Table = toml::from_str("lr = nan\nclip = inf").unwrap();
+        let e = resolve(&[Layer::from_toml("f.toml", &t)]).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "f.toml: `lr` must be a positive finite number, got NaN"
+        );
+        let r = resolve(&[layer("cell", json!({"seed": u64::MAX}))]).unwrap();
+        assert_eq!(r.config.seed, u64::MAX);
+    }
+
+    #[test]
+    fn a_layer_equals_itself_after_a_json_round_trip() {
+        let t: toml::Table = toml::from_str("hidden = 64\nlr = 0.005\nreadout = \"z0\"").unwrap();
+        let l = Layer::from_toml("t", &t);
+        let back: Layer = serde_json::from_str(&serde_json::to_string(&l).unwrap()).unwrap();
+        assert_eq!(back, l);
     }
 
     #[test]
