@@ -421,15 +421,14 @@ pub fn run(m: &Matrix, opts: &RunOptions) -> anyhow::Result<RunSummary> {
     crate::io::ensure_writable_dir(&opts.out)?;
     let matrix_json = opts.out.join("matrix.json");
     if matrix_json.exists() {
-        let old: Matrix = serde_json::from_str(&std::fs::read_to_string(&matrix_json)?)
-            .with_context(|| format!("{} is not a matrix.json", matrix_json.display()))?;
+        let old: Option<Matrix> = serde_json::from_str(&std::fs::read_to_string(&matrix_json)?).ok();
         // A different matrix may only replace one that left no finished cells
         // (e.g. a committed summary without its cells): results are never mixed.
-        let has_cells = old
-            .cells()
-            .map(|cs| cs.iter().any(|c| cell_complete(&opts.out, &c.key)))
-            .unwrap_or(true);
-        if &old != m && has_cells {
+        // Any finished cell counts, even one an older matrix.json cannot name.
+        let has_cells = std::fs::read_dir(opts.out.join("cells"))
+            .map(|d| d.flatten().any(|e| e.path().join("done.json").exists()))
+            .unwrap_or(false);
+        if old.as_ref() != Some(m) && has_cells {
             anyhow::bail!(
                 "{} holds results of a different matrix; choose another --out (nothing was changed)",
                 opts.out.display()
