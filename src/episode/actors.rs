@@ -7,6 +7,8 @@ use crate::rng::{self, Rng};
 use super::Actor;
 
 /// Where a policy's stochastic readout (a VQC's shot noise) draws from.
+// One per actor, built once per episode: boxing the generator would only add an allocation.
+#[allow(clippy::large_enum_variant)]
 pub enum ReadoutStream {
     /// Its own stream, separate from action sampling (training and evaluation).
     Own(Rng),
