@@ -6,8 +6,8 @@
 //! ```
 //!
 //! Parameters are laid out as a PyTorch `nn.Sequential(Linear, Tanh, Linear,
-//! Tanh, Linear)` state_dict — `0.weight` [h, d], `0.bias` [h], `2.weight`
-//! [h, h], `2.bias` [h], `4.weight` [k, h], `4.bias` [k], row-major — so an
+//! Tanh, Linear)` state_dict — `0.weight` `[h, d]`, `0.bias` `[h]`, `2.weight`
+//! `[h, h]`, `2.bias` `[h]`, `4.weight` `[k, h]`, `4.bias` `[k]`, row-major — so an
 //! exported `.safetensors` file loads straight into PyTorch. With d = 4,
 //! h = 64, k = 2 that is 4,610 parameters. Initialisation matches
 //! `nn.Linear`: weights and biases uniform in ±1/√fan_in.
@@ -333,42 +333,11 @@ impl Mlp {
         let (d, h, k) = (self.d, self.h, self.k);
         let [w1, b1, w2, b2, w3, b3] = self.offsets();
         let p = &self.params;
-        // Output layer.
-        self.g2.iter_mut().for_each(|g| *g = 0.0);
-        for j in 0..k {
-            let dj = dlogits[j];
-            grad[b3 + j] += dj;
-            let row = w3 + j * h;
-            for ((g, w), (g2, h2)) in grad[row..row + h]
-                .iter_mut()
-                .zip(&p[row..row + h])
-                .zip(self.g2.iter_mut().zip(&self.h2))
-            {
-                *g += dj * h2;
-                *g2 += dj * w;
-            }
-        }
-        for i in 0..h {
-            self.g2[i] *= 1.0 - self.h2[i] * self.h2[i];
-        }
-        // Second hidden layer.
-        self.g1.iter_mut().for_each(|g| *g = 0.0);
-        for i in 0..h {
-            let gi = self.g2[i];
-            grad[b2 + i] += gi;
-            let row = w2 + i * h;
-            for ((g, w), (g1, h1)) in grad[row..row + h]
-                .iter_mut()
-                .zip(&p[row..row + h])
-                .zip(self.g1.iter_mut().zip(&self.h1))
-            {
-                *g += gi * h1;
-                *g1 += gi * w;
-            }
-        }
-        for j in 0..h {
-            self.g1[j] *= 1.0 - self.h1[j] * self.h1[j];
-        }
+        // Output layer, then the second hidden layer.
+        dense_backward(grad, p, w3, b3, &dlogits[..k], &self.h2, &mut self.g2);
+        tanh_backward(&mut self.g2, &self.h2);
+        dense_backward(grad, p, w2, b2, &self.g2, &self.h1, &mut self.g1);
+        tanh_backward(&mut self.g1, &self.h1);
         // First hidden layer.
         for i in 0..h {
             let gi = self.g1[i];
@@ -378,6 +347,44 @@ impl Mlp {
                 grad[row + c] += gi * x;
             }
         }
+    }
+}
+
+/// Backward pass of one dense layer `y = W x + b` (W row-major at `w`, b at
+/// `b` in the flat vector `p`/`grad`, one row per entry of `delta` = ∂/∂y):
+/// adds δ_j to ∂b_j and δ_j·x to row j of ∂W, and writes Wᵀδ into `g_in`.
+/// One pass over each row updates both, so every weight is read once.
+#[inline(always)]
+fn dense_backward(
+    grad: &mut [f64],
+    p: &[f64],
+    w: usize,
+    b: usize,
+    delta: &[f64],
+    x: &[f64],
+    g_in: &mut [f64],
+) {
+    let n = x.len();
+    g_in.iter_mut().for_each(|g| *g = 0.0);
+    for (j, &dj) in delta.iter().enumerate() {
+        grad[b + j] += dj;
+        let row = w + j * n;
+        for ((g, w), (gi, xi)) in grad[row..row + n]
+            .iter_mut()
+            .zip(&p[row..row + n])
+            .zip(g_in.iter_mut().zip(x))
+        {
+            *g += dj * xi;
+            *gi += dj * w;
+        }
+    }
+}
+
+/// Through `h = tanh(a)`: turns ∂/∂h into ∂/∂a = ∂/∂h · (1 − h²), in place.
+#[inline(always)]
+fn tanh_backward(g: &mut [f64], h: &[f64]) {
+    for (g, h) in g.iter_mut().zip(h) {
+        *g *= 1.0 - h * h;
     }
 }
 

@@ -11,6 +11,7 @@
 //! tensors inside it (for `.safetensors` export, L2 and inspection).
 
 pub mod mlp;
+mod names;
 pub mod quantum;
 pub mod store;
 pub mod vqc;

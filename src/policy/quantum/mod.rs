@@ -64,8 +64,7 @@ mod tests;
 
 pub use circuit::Circuit;
 
-use std::fmt;
-use std::str::FromStr;
+use super::names::named_variants;
 
 /// Largest supported register. The simulator keeps L statevectors of 2^d
 /// amplitudes; beyond this a step costs milliseconds and the policy stops
@@ -88,34 +87,10 @@ pub enum GradMethod {
     ParameterShift,
 }
 
-impl GradMethod {
-    /// The serde/CLI name.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            GradMethod::Adjoint => "adjoint",
-            GradMethod::ParameterShift => "parameter-shift",
-        }
-    }
-}
-
-impl fmt::Display for GradMethod {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.as_str())
-    }
-}
-
-impl FromStr for GradMethod {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "adjoint" => Ok(GradMethod::Adjoint),
-            "parameter-shift" => Ok(GradMethod::ParameterShift),
-            _ => Err(format!(
-                "unknown gradient method {s:?} (expected \"adjoint\" or \"parameter-shift\")"
-            )),
-        }
-    }
-}
+named_variants!(GradMethod, "gradient method", {
+    Adjoint => "adjoint",
+    ParameterShift => "parameter-shift",
+});
 
 /// A measured observable. Only products of Pauli Z are supported: they are
 /// diagonal, so a readout is a weighted sum of probabilities and H·ψ is a

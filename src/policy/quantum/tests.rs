@@ -121,6 +121,20 @@ fn random_vec(rng: &mut Rng, n: usize, lo: f64, hi: f64) -> Vec<f64> {
     (0..n).map(|_| rng::uniform(rng, lo, hi)).collect()
 }
 
+/// ∂f/∂x_i for every i by the parameter-shift rule (exact for these gates):
+/// ½·(f(x + π/2·e_i) − f(x − π/2·e_i)).
+fn shift_rule(x: &[f64], f: impl Fn(&[f64]) -> f64) -> Vec<f64> {
+    let shift = std::f64::consts::FRAC_PI_2;
+    (0..x.len())
+        .map(|i| {
+            let (mut p, mut m) = (x.to_vec(), x.to_vec());
+            p[i] += shift;
+            m[i] -= shift;
+            0.5 * (f(&p) - f(&m))
+        })
+        .collect()
+}
+
 fn all_observables(d: usize) -> Vec<Observable> {
     let mut v: Vec<_> = (0..d).map(Observable::Z).collect();
     v.push(Observable::ZAll);
@@ -154,23 +168,8 @@ fn matches_naive_simulator_values_and_gradients() {
 
                 let w = random_vec(&mut rng, obs.len(), -1.0, 1.0);
                 let h = |a: &[f64], t: &[f64]| naive_h(d, layers, reupload, a, t, &obs, &w);
-                let shift = std::f64::consts::FRAC_PI_2;
-                let want_t: Vec<f64> = (0..theta.len())
-                    .map(|i| {
-                        let (mut p, mut m) = (theta.clone(), theta.clone());
-                        p[i] += shift;
-                        m[i] -= shift;
-                        0.5 * (h(&angles, &p) - h(&angles, &m))
-                    })
-                    .collect();
-                let want_a: Vec<f64> = (0..angles.len())
-                    .map(|i| {
-                        let (mut p, mut m) = (angles.clone(), angles.clone());
-                        p[i] += shift;
-                        m[i] -= shift;
-                        0.5 * (h(&p, &theta) - h(&m, &theta))
-                    })
-                    .collect();
+                let want_t = shift_rule(&theta, |t| h(&angles, t));
+                let want_a = shift_rule(&angles, |a| h(a, &theta));
                 for method in [GradMethod::Adjoint, GradMethod::ParameterShift] {
                     let mut gt = vec![f64::NAN; theta.len()];
                     let mut ga = vec![f64::NAN; angles.len()];
