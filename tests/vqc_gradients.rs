@@ -40,7 +40,7 @@ fn gradients_match_finite_differences_and_each_other() {
                         };
                         let cfg = VqcConfig {
                             layers,
-                            readout: readout.clone(),
+                            readout,
                             reupload,
                             input_scaling,
                             kappa: rng::uniform(&mut rng, 0.3, 1.5),
