@@ -204,7 +204,7 @@ impl TrainConfig {
     pub fn vqc_config(&self) -> VqcConfig {
         VqcConfig {
             layers: self.layers,
-            readout: self.readout.clone(),
+            readout: self.readout,
             reupload: self.reupload,
             input_scaling: self.input_scaling,
             kappa: self.kappa,
