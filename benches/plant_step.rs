@@ -35,12 +35,7 @@ fn bench_steps(c: &mut Criterion) {
     g.throughput(Throughput::Elements(1));
     g.measurement_time(Duration::from_secs(2))
         .warm_up_time(Duration::from_millis(300));
-    let default_substeps = *spec::resolve("cartpole")
-        .unwrap()
-        .file
-        .plant
-        .substeps
-        .get_ref();
+    let default_substeps = spec::resolve("cartpole").unwrap().model().substeps;
     let mut variants: Vec<(String, Env)> = vec![];
     for n in [1usize, 2, 4] {
         let tag = if n == default_substeps {

@@ -155,7 +155,7 @@ pub fn evaluate(
             None => None,
         };
         let r = evaluate_episode(policy, &mut env, seed, sigma_index, e, greedy, h)?;
-        let ok = match spec.file.plant.success {
+        let ok = match spec.model().success {
             SuccessRule::Survive => !r.terminated,
             SuccessRule::Reach => r.terminated && !r.diverged,
         };

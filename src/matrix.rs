@@ -354,7 +354,7 @@ impl Matrix {
 
 /// The `[defaults.train]` table of a plant file, if any.
 pub fn plant_train_defaults(s: &PlantSpec) -> Option<toml::Table> {
-    s.file.defaults.as_ref()?.get("train")?.as_table().cloned()
+    s.train_defaults().cloned()
 }
 
 /// `--shard i/n`.

@@ -227,7 +227,7 @@ fn sensor_dropout_repeats_the_previous_observation() {
 fn actuator_dropout_replaces_the_command_with_the_noop_or_the_last_action() {
     let spec = plant("pendulum");
     let noop = 1;
-    assert!(spec.action_levels[noop].iter().all(|u| *u == 0.0));
+    assert!(spec.model().actions[noop].levels.iter().all(|u| *u == 0.0));
     // Commands that are never the no-op, so every replacement is visible.
     let actions = script(4, 200, &[0, 2]);
     // p = 1, noop: exactly the zero-action trajectory.
@@ -345,7 +345,13 @@ fn actuator_saturation_clamps_the_levels() {
         .replace("torque = -2.0", "torque = -1.0")
         .replace("torque = 2.0", "torque = 1.0");
     let clamped = Arc::new(PlantSpec::parse(&text, "<pendulum, ±1 N m>").unwrap());
-    assert_eq!(clamped.action_levels, [[-1.0], [0.0], [1.0]]);
+    let levels: Vec<Vec<f64>> = clamped
+        .model()
+        .actions
+        .iter()
+        .map(|a| a.levels.clone())
+        .collect();
+    assert_eq!(levels, [[-1.0], [0.0], [1.0]]);
     let want = run(
         &clamped,
         &NoiseConfig::default(),
@@ -356,7 +362,7 @@ fn actuator_saturation_clamps_the_levels() {
     assert_eq!(sat.states, want.states);
     assert_eq!(sat.obs, want.obs);
     for (a, l) in actions.iter().zip(&sat.levels) {
-        assert_eq!(l[0], spec.action_levels[*a][0].clamp(-1.0, 1.0));
+        assert_eq!(l[0], spec.model().actions[*a].levels[0].clamp(-1.0, 1.0));
     }
     // A saturation above every level changes nothing.
     let loose = NoiseConfig {

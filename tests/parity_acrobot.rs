@@ -119,7 +119,7 @@ fn rapier_backend_tracks_the_ode() {
         Dynamics::set_state(&mut rapier, &s0);
         for _t in 0..50 {
             let a = (rng::uniform(&mut r, 0.0, 3.0) as usize).min(2);
-            let levels = [spec.action_levels[a][0]];
+            let levels = [spec.model().actions[a].levels[0]];
             // The exact flow over one control step: RK4 at 1 ms, then the same
             // velocity clip both backends apply after their step.
             for _ in 0..200 {
@@ -153,7 +153,7 @@ fn rapier_backend_tracks_the_ode() {
     );
     println!(
         "  rapier backend ({:>2} substeps, f32): {:?}  rms {rms_r:.3e}",
-        spec.file.plant.substeps.get_ref(),
+        spec.model().substeps,
         err_rapier.map(|e| format!("{e:.3e}"))
     );
     // Semi-implicit Euler is first order: at 40 substeps (h = 5 ms) it beats

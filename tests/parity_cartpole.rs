@@ -126,7 +126,7 @@ fn rapier_backend_tracks_the_ode_at_least_as_well_as_gymnasium_euler() {
         Dynamics::set_state(&mut rapier, &s0);
         for _t in 0..50 {
             let a = (r.next_u64_below(2)) as usize;
-            let levels = [spec.action_levels[a][0]];
+            let levels = [spec.model().actions[a].levels[0]];
             exact = rk4_step(&exact_model, exact, levels[0], dt, 200);
             euler.step(&levels);
             Dynamics::step(&mut rapier, &levels);

@@ -19,26 +19,23 @@ use common::{floats, gym_fixture};
 use std::f64::consts::PI;
 use std::sync::Arc;
 
+use cpsbench::plant::model::Body;
 use cpsbench::plant::rapier::RapierPlant;
 use cpsbench::plant::reference::Pendulum;
 use cpsbench::plant::spec::{self, PlantSpec};
 use cpsbench::plant::{Backend, Dynamics, Env, wrap_angle};
 use cpsbench::rng;
 
-fn body<'a>(spec: &'a PlantSpec, name: &str) -> &'a spec::BodySpec {
-    spec.file
-        .bodies
-        .iter()
-        .find(|b| b.name.get_ref() == name)
-        .unwrap()
+fn body<'a>(spec: &'a PlantSpec, name: &str) -> &'a Body {
+    spec.model().bodies.iter().find(|b| b.name == name).unwrap()
 }
 
 fn mass(spec: &PlantSpec, name: &str) -> f64 {
-    *body(spec, name).mass.as_ref().unwrap().get_ref()
+    body(spec, name).mass
 }
 
 fn inertia(spec: &PlantSpec, name: &str) -> f64 {
-    *body(spec, name).inertia.as_ref().unwrap().get_ref()
+    body(spec, name).inertia.unwrap()
 }
 
 fn random_action(r: &mut rng::Rng, n: usize) -> usize {
@@ -61,14 +58,11 @@ fn all_seven_plants_are_built_in_and_run() {
         let spec = Arc::new(spec::resolve(p).unwrap());
         assert!(spec.card().lines().count() > 20, "{p} has a short card");
         assert!(
-            spec.file
-                .defaults
-                .as_ref()
-                .is_some_and(|d| d.contains_key("train")),
+            spec.train_defaults().is_some(),
             "{p} has no [defaults.train]"
         );
         let mut backends = vec![Backend::Rapier];
-        if spec.file.plant.reference.is_some() {
+        if spec.model().reference.is_some() {
             backends.push(Backend::Reference);
         }
         for b in backends {
@@ -122,7 +116,10 @@ fn pendulum_reference_reproduces_gymnasium_trajectories() {
             .enumerate()
         {
             let a = a.as_u64().unwrap() as usize;
-            assert_eq!(spec.action_levels[a][0], want["torque"].as_f64().unwrap());
+            assert_eq!(
+                spec.model().actions[a].levels[0],
+                want["torque"].as_f64().unwrap()
+            );
             let st = env.step(a).unwrap();
             let exp = floats(&want["state"]);
             // Gymnasium never wraps θ; this plant's θ state is wrapped.
@@ -161,13 +158,13 @@ fn pendulum_conserves_energy_with_zero_torque() {
     // E = ½ I_pivot θ̇² + m g l_c cos θ (θ from upright), from the file's own parameters.
     let (m, i) = (mass(&spec, "rod"), inertia(&spec, "rod"));
     let lc = 0.5;
-    let g = -spec.file.plant.gravity[1];
+    let g = -spec.model().gravity[1];
     let i_pivot = i + m * lc * lc;
     let energy = |s: &[f64]| 0.5 * i_pivot * s[1] * s[1] + m * g * lc * s[0].cos();
     // Tolerance: 1% of the swing's energy range 2 m g l_c (10 J).
     let tol = 0.01 * 2.0 * m * g * lc;
     let mut p = RapierPlant::build(&spec).unwrap();
-    let none = spec.action_levels[1].clone();
+    let none = spec.model().actions[1].levels.clone();
     assert!(none.iter().all(|u| *u == 0.0));
     let mut worst: f64 = 0.0;
     for theta0 in [0.3, 1.5, 2.5, 3.1] {
@@ -228,7 +225,7 @@ impl DoubleCartPole {
             len1: 1.0,
             i1: inertia(spec, "pole1"),
             i2: inertia(spec, "pole2"),
-            g: -spec.file.plant.gravity[1],
+            g: -spec.model().gravity[1],
         }
     }
 
@@ -358,7 +355,7 @@ fn double_cartpole_tracks_the_lagrangian_dynamics() {
         // grows exponentially; by then the poles are near the 12° bound.
         for _ in 0..25 {
             let a = random_action(&mut r, spec.num_actions());
-            let f = spec.action_levels[a][0];
+            let f = spec.model().actions[a].levels[0];
             for _ in 0..100 {
                 y = model.rk4(y, f, dt / 100.0);
             }
@@ -377,7 +374,7 @@ fn double_cartpole_tracks_the_lagrangian_dynamics() {
     let rel: Vec<f64> = (0..6).map(|i| err[i] / scale[i]).collect();
     println!(
         "double-cartpole rapier ({} substeps) vs Lagrangian RK4, 12 starts x 25 steps, max |error| (x, phi1, phi2, x_dot, phi1_dot, phi2_dot): {:?}",
-        spec.file.plant.substeps.get_ref(),
+        spec.model().substeps,
         err.map(|e| format!("{e:.2e}"))
     );
     println!(
@@ -396,7 +393,7 @@ fn double_cartpole_conserves_energy_and_momentum_with_zero_force() {
     let spec = spec::resolve("double-cartpole").unwrap();
     let model = DoubleCartPole::from_spec(&spec);
     let mut p = RapierPlant::build(&spec).unwrap();
-    let none = spec.action_levels[1].clone();
+    let none = spec.model().actions[1].levels.clone();
     assert!(none.iter().all(|u| *u == 0.0));
     let mut s = vec![0.0; spec.state_dim()];
     // (name, start, steps): the poles hanging and swinging (a regular
@@ -490,7 +487,7 @@ fn fixed_beam(alpha: f64) -> PlantSpec {
 #[test]
 fn ball_rolls_down_a_fixed_beam_at_five_sevenths_g_sin_alpha() {
     let spec = spec::resolve("ball-beam").unwrap();
-    let g = -spec.file.plant.gravity[1];
+    let g = -spec.model().gravity[1];
     let dt = spec.dt();
     for alpha in [0.05, 0.1, 0.2] {
         let fixed = fixed_beam(alpha);
@@ -559,13 +556,13 @@ fn ball_beam_resets_put_the_ball_on_the_tilted_beam() {
 fn quadrotor_hovers_and_one_rotor_gives_torque_over_inertia() {
     let spec = spec::resolve("quadrotor-2d").unwrap();
     let (m, i) = (mass(&spec, "quad"), inertia(&spec, "quad"));
-    let g = -spec.file.plant.gravity[1];
+    let g = -spec.model().gravity[1];
     let dt = spec.dt();
     let hover = m * g / 2.0;
     let arm = 0.25;
     // The file's bias and levels are symmetric around hover.
-    let bias = spec.file.actuators[0].bias;
-    let high = bias + spec.action_levels[3][0];
+    let bias = spec.model().actuators[0].bias;
+    let high = bias + spec.model().actions[3].levels[0];
     assert!(((bias + high) / 2.0 - hover).abs() < 1e-12);
     let mut p = RapierPlant::build(&spec).unwrap();
     let mut s = [0.0; 6];
@@ -610,7 +607,7 @@ fn quadrotor_hovers_and_one_rotor_gives_torque_over_inertia() {
 fn car_energy(spec: &PlantSpec, s: &[f64]) -> f64 {
     let m = mass(spec, "car");
     let r = 0.05;
-    let g = -spec.file.plant.gravity[1];
+    let g = -spec.model().gravity[1];
     m * g * s[1] + 0.5 * m * (s[2] * s[2] + s[3] * s[3]) + 0.25 * m * r * r * s[4] * s[4]
 }
 
@@ -720,7 +717,7 @@ fn rest_on_is_validated_with_the_field_named() {
 fn quadratic_bonus_and_terminal_rewards() {
     // ball-beam: r = bonus - (x'Qx + u'Ru) on the state before the step.
     let spec = Arc::new(spec::resolve("ball-beam").unwrap());
-    let spec::RewardSpec::Quadratic { q, r, bonus, .. } = &spec.file.reward else {
+    let spec::RewardSpec::Quadratic { q, r, bonus, .. } = &spec.model().reward else {
         panic!("ball-beam has a quadratic reward")
     };
     assert_eq!(*bonus, 1.0);

@@ -23,7 +23,7 @@ pub fn run(a: PlantsArgs) -> anyhow::Result<()> {
                     "{n:width$}  {} obs, {} actions  {}",
                     s.obs_dim(),
                     s.num_actions(),
-                    s.file.plant.summary
+                    s.model().summary
                 );
             }
             println!(
@@ -33,32 +33,7 @@ pub fn run(a: PlantsArgs) -> anyhow::Result<()> {
         Some(p) => {
             let s = spec::resolve(&p)?;
             println!("{}\n", s.card());
-            println!("Source: {}", s.source);
-            println!(
-                "dt {} s, {} substeps, horizon {} steps, backends: rapier{}",
-                s.dt(),
-                s.file.plant.substeps.get_ref(),
-                s.horizon(),
-                if s.file.plant.reference.is_some() {
-                    ", reference"
-                } else {
-                    ""
-                }
-            );
-            println!("Actions:");
-            for (i, a) in s.file.actions.get_ref().iter().enumerate() {
-                let lv: Vec<String> = a
-                    .levels
-                    .get_ref()
-                    .iter()
-                    .map(|(k, v)| format!("{k} = {v}"))
-                    .collect();
-                println!("  {i}  {:<14} {}", a.name, lv.join(", "));
-            }
-            println!("Observation:");
-            for (i, o) in s.file.observation.get_ref().iter().enumerate() {
-                println!("  {i}  {}", o.name);
-            }
+            print!("{}", s.facts());
         }
     }
     Ok(())

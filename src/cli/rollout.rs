@@ -217,12 +217,7 @@ pub fn make_controller(
             "random-policy",
         )))
     } else if name == "zero" {
-        let noop = env
-            .spec()
-            .action_levels
-            .iter()
-            .position(|l| l.iter().all(|x| *x == 0.0))
-            .unwrap_or(0);
+        let noop = env.spec().model().noop_action;
         Ok(Controller::Zero(noop))
     } else if let Some(f) = name.strip_prefix("scripted:") {
         Ok(Controller::Scripted(read_script(f, n)?))

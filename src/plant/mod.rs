@@ -1,18 +1,23 @@
-//! Plants: the file format ([`spec`]), the rapier2d backend ([`rapier`]), the
-//! closed-form references ([`reference`]) and the Gymnasium-style [`Env`] API
-//! that wraps a backend with noise, faults, reward, termination and truncation.
+//! Plants: the file format ([`spec`]) validated into a resolved, index-based
+//! [`model`], built as a rapier2d world ([`rapier`]) or as a closed-form
+//! reference ([`reference`]), and the Gymnasium-style [`Env`] API that wraps
+//! a backend with the noise and fault channels of [`crate::noise`], reward,
+//! termination and truncation.
 
+pub mod model;
 pub mod rapier;
 pub mod reference;
 pub mod spec;
 
-use std::collections::VecDeque;
 use std::sync::Arc;
 
-use crate::noise::{DropoutFallback, NoiseConfig, broadcast};
+use crate::noise::{
+    ActuatorChannel, ActuatorCtx, Command, NoiseConfig, PlantPorts, ProcessNoise, SensorChannel,
+    SensorCtx,
+};
 use crate::rng::{self, Rng};
+use model::{PlantModel, Signal};
 pub use spec::PlantSpec;
-use spec::{ObsFn, RewardSpec};
 
 /// The dynamics f(x, u) of a plant: something that holds a state and advances it.
 pub trait Dynamics: Send {
@@ -118,16 +123,6 @@ enum Status {
     Done,
 }
 
-/// Resolved per-dimension noise and fault settings.
-#[derive(Debug, Clone)]
-struct Noise {
-    process: Vec<f64>,
-    obs: Vec<f64>,
-    sigma: f64,
-    quant: Vec<f64>,
-    cfg: NoiseConfig,
-}
-
 /// A plant episode runner with Gymnasium's conventions.
 pub struct Env {
     spec: Arc<PlantSpec>,
@@ -135,37 +130,25 @@ pub struct Env {
     dynamics: Box<dyn Dynamics>,
     /// A rapier world used only for geometry when the backend is a reference model.
     kinematics: Option<rapier::RapierPlant>,
-    noise: Noise,
+    /// Actuator chain, in application order (see [`crate::noise`]).
+    actuators: Vec<Box<dyn ActuatorChannel>>,
+    process: ProcessNoise,
+    /// Sensor chain, in application order.
+    sensors: Vec<Box<dyn SensorChannel>>,
     state: Vec<f64>,
     scratch: Vec<f64>,
     levels: Vec<f64>,
     obs: Vec<f64>,
-    delayed: VecDeque<Vec<f64>>,
+    /// The reading being passed down the sensor chain.
+    reading: Vec<f64>,
     t: usize,
     status: Status,
     last_action: usize,
-    noop_action: usize,
+    /// Start-state draws.
     rng_init: Rng,
-    rng_obs: Rng,
-    rng_process: Rng,
-    /// Sensor-dropout draws.
-    rng_faults: Rng,
-    /// Actuator-dropout draws: a stream of its own, so that switching actuator
-    /// dropout on does not move which observations the sensor drops.
-    rng_actuator: Rng,
-    /// Termination signals resolved to (state index | body point).
-    terminations: Vec<(Signal, f64, f64)>,
+    /// Whether any termination tests a body point (poses are then computed each step).
+    needs_poses: bool,
     poses: Vec<[f64; 3]>,
-}
-
-#[derive(Debug, Clone, Copy)]
-enum Signal {
-    State(usize),
-    BodyPoint {
-        body: usize,
-        point: [f64; 2],
-        axis: usize,
-    },
 }
 
 /// Wraps an angle into (−π, π].
@@ -173,6 +156,21 @@ pub fn wrap_angle(a: f64) -> f64 {
     use std::f64::consts::PI;
     let w = (a + PI).rem_euclid(2.0 * PI) - PI;
     if w == -PI { PI } else { w }
+}
+
+/// What the noise and fault channels need to know about a plant.
+fn ports(m: &PlantModel) -> PlantPorts {
+    PlantPorts {
+        states: m
+            .states
+            .iter()
+            .map(|s| (s.name.clone(), s.quantity.is_rate(), s.process_noise))
+            .collect(),
+        obs_noise: m.observations.iter().map(|o| o.noise).collect(),
+        action_levels: m.actions.iter().map(|a| a.levels.clone()).collect(),
+        noop_action: m.noop_action,
+        actuators: m.actuators.iter().map(|a| (a.bias, a.limit)).collect(),
+    }
 }
 
 impl Env {
@@ -183,12 +181,15 @@ impl Env {
     }
 
     /// Builds an environment for `spec` on `backend` with `noise` overrides.
+    ///
+    /// A bad `noise` setting is a [`crate::noise::FieldError`] naming the field.
     pub fn new(
         spec: Arc<PlantSpec>,
         backend: Backend,
         noise: &NoiseConfig,
     ) -> anyhow::Result<Self> {
-        noise.validate()?;
+        let m = spec.model();
+        let channels = noise.channels(&ports(m))?;
         let (dynamics, kinematics): (Box<dyn Dynamics>, _) = match backend {
             Backend::Rapier => (Box::new(rapier::RapierPlant::build(&spec)?), None),
             Backend::Reference => (
@@ -196,86 +197,27 @@ impl Env {
                 Some(rapier::RapierPlant::build(&spec)?),
             ),
         };
-        let n = spec.state_dim();
-        let m = spec.obs_dim();
-        let process = match &noise.process_noise {
-            Some(v) => broadcast(v, n, "--process-noise")?,
-            None => spec.default_process_noise(),
-        };
-        for (i, s) in spec.file.state.get_ref().iter().enumerate() {
-            if process[i] > 0.0 && !s.quantity.get_ref().is_rate() {
-                anyhow::bail!(
-                    "--process-noise: state `{}` is not a rate; process noise acts on velocities only (give 0 for it)",
-                    s.name.get_ref()
-                );
-            }
-        }
-        let obs = match &noise.obs_noise {
-            Some(v) => broadcast(v, m, "--obs-noise")?,
-            None => spec.default_obs_noise(),
-        };
-        let quant = match &noise.quantization {
-            Some(v) => broadcast(v, m, "--quantization")?,
-            None => vec![0.0; m],
-        };
-        let mut terminations = Vec::new();
-        for t in &spec.file.termination {
-            let sig = if let Some(s) = &t.state {
-                Signal::State(spec.state_index(s.get_ref()).expect("validated"))
-            } else {
-                let b = t.body.as_ref().expect("validated");
-                Signal::BodyPoint {
-                    body: spec
-                        .file
-                        .bodies
-                        .iter()
-                        .position(|x| x.name.get_ref() == b.get_ref())
-                        .expect("validated"),
-                    point: t.point,
-                    axis: usize::from(t.axis.as_deref() == Some("y")),
-                }
-            };
-            let (mut lo, mut hi) = (
-                t.min.unwrap_or(f64::NEG_INFINITY),
-                t.max.unwrap_or(f64::INFINITY),
-            );
-            if let Some(a) = t.abs_max {
-                lo = lo.max(-a);
-                hi = hi.min(a);
-            }
-            terminations.push((sig, lo, hi));
-        }
-        let noop_action = spec
-            .action_levels
-            .iter()
-            .position(|l| l.iter().all(|x| *x == 0.0))
-            .unwrap_or(0);
+        let (n, k) = (m.states.len(), m.observations.len());
         Ok(Env {
             backend,
             dynamics,
             kinematics,
-            noise: Noise {
-                process,
-                obs,
-                sigma: noise.sigma,
-                quant,
-                cfg: noise.clone(),
-            },
+            actuators: channels.actuator,
+            process: channels.process,
+            sensors: channels.sensor,
             state: vec![0.0; n],
             scratch: vec![0.0; n],
-            levels: vec![0.0; spec.actuators.len()],
-            obs: vec![0.0; m],
-            delayed: VecDeque::new(),
+            levels: vec![0.0; m.actuators.len()],
+            obs: vec![0.0; k],
+            reading: vec![0.0; k],
             t: 0,
             status: Status::NotReset,
-            last_action: noop_action,
-            noop_action,
+            last_action: m.noop_action,
             rng_init: rng::stream(0, "reset"),
-            rng_obs: rng::stream(0, "obs-noise"),
-            rng_process: rng::stream(0, "process-noise"),
-            rng_faults: rng::stream(0, "faults"),
-            rng_actuator: rng::stream(0, "actuator-faults"),
-            terminations,
+            needs_poses: m
+                .terminations
+                .iter()
+                .any(|t| matches!(t.signal, Signal::BodyPoint { .. })),
             poses: Vec::new(),
             spec,
         })
@@ -321,16 +263,21 @@ impl Env {
     /// Starts an episode: draws x_0 from the plant's start distribution with
     /// streams derived from `seed`, and returns y_0.
     pub fn reset(&mut self, seed: u64) -> Vec<f64> {
-        self.seed_streams(seed);
-        let mut x0 = vec![0.0; self.state.len()];
-        for (i, s) in self.spec.file.state.get_ref().iter().enumerate() {
-            x0[i] = if s.init[0] == s.init[1] {
-                s.init[0]
-            } else {
-                rng::uniform(&mut self.rng_init, s.init[0], s.init[1])
-            };
-        }
-        self.start(&x0);
+        self.rng_init = rng::stream(seed, "reset");
+        let x0: Vec<f64> = self
+            .spec
+            .model()
+            .states
+            .iter()
+            .map(|s| {
+                if s.init[0] == s.init[1] {
+                    s.init[0]
+                } else {
+                    rng::uniform(&mut self.rng_init, s.init[0], s.init[1])
+                }
+            })
+            .collect();
+        self.start(&x0, seed);
         self.obs.clone()
     }
 
@@ -347,62 +294,45 @@ impl Env {
         if state.iter().any(|v| !v.is_finite()) {
             return Err(EnvError::BadState("values must be finite".into()));
         }
-        self.seed_streams(seed);
-        self.start(state);
+        self.rng_init = rng::stream(seed, "reset");
+        self.start(state, seed);
         Ok(self.obs.clone())
     }
 
-    fn seed_streams(&mut self, seed: u64) {
-        self.rng_init = rng::stream(seed, "reset");
-        self.rng_obs = rng::stream(seed, "obs-noise");
-        self.rng_process = rng::stream(seed, "process-noise");
-        self.rng_faults = rng::stream(seed, "faults");
-        self.rng_actuator = rng::stream(seed, "actuator-faults");
-    }
-
-    fn start(&mut self, x0: &[f64]) {
+    /// Writes x_0, reseeds every channel from `seed` and delivers y_0.
+    fn start(&mut self, x0: &[f64], seed: u64) {
         self.dynamics.reset(x0);
         self.dynamics.state(&mut self.state);
         self.t = 0;
         self.status = Status::Running;
-        self.last_action = self.noop_action;
+        self.last_action = self.spec.model().noop_action;
         self.levels.iter_mut().for_each(|l| *l = 0.0);
-        self.delayed.clear();
-        let y = self.measure();
-        self.obs.copy_from_slice(&y);
-        for _ in 0..self.noise.cfg.sensor_delay {
-            self.delayed.push_back(y.clone());
+        for a in &mut self.actuators {
+            a.reset(seed);
         }
+        self.process.reset(seed);
+        self.read_sensors();
+        let ctx = SensorCtx {
+            t: 0,
+            state: &self.state,
+        };
+        for s in &mut self.sensors {
+            s.reset(seed, &mut self.reading, &ctx);
+        }
+        self.obs.copy_from_slice(&self.reading);
     }
 
-    /// h(x) + v + ε, quantised.
-    fn measure(&mut self) -> Vec<f64> {
-        let spec = &self.spec;
-        let mut y = Vec::with_capacity(self.obs.len());
-        for (i, o) in spec.file.observation.get_ref().iter().enumerate() {
-            let j = spec.state_index(o.state.get_ref()).expect("validated");
-            let x = self.state[j];
-            let mut v = match o.func {
-                ObsFn::Identity => x,
-                ObsFn::Cos => x.cos(),
-                ObsFn::Sin => x.sin(),
-            };
-            if self.noise.obs[i] > 0.0 {
-                v += self.noise.obs[i] * rng::normal(&mut self.rng_obs);
-            }
-            if self.noise.sigma > 0.0 {
-                v += self.noise.sigma * rng::normal(&mut self.rng_obs);
-            }
-            let q = self.noise.quant[i];
-            if q > 0.0 {
-                v = (v / q).round() * q;
-            }
-            y.push(v);
+    /// h(x): the noise-free reading of the current state, into `self.reading`.
+    fn read_sensors(&mut self) {
+        for (y, o) in self.reading.iter_mut().zip(&self.spec.model().observations) {
+            *y = o.func.apply(self.state[o.state]);
         }
-        y
     }
 
     /// Applies `action`, advances the plant by `dt`, and returns y_{t+1}, r_t and the episode flags.
+    ///
+    /// Order: actuator chain → reward r(x_t, u_t) → dynamics step and process
+    /// noise → divergence, termination and truncation → sensor chain.
     pub fn step(&mut self, action: usize) -> Result<Step, EnvError> {
         match self.status {
             Status::NotReset => return Err(EnvError::NotReset),
@@ -416,62 +346,21 @@ impl Env {
                 num_actions,
             });
         }
-        let cfg = &self.noise.cfg;
-        let mut applied = action;
-        if cfg.actuator_dropout > 0.0
-            && rng::uniform(&mut self.rng_actuator, 0.0, 1.0) < cfg.actuator_dropout
-        {
-            applied = match cfg.dropout_fallback {
-                DropoutFallback::Noop => self.noop_action,
-                DropoutFallback::Last => self.last_action,
-            };
-        }
-        self.last_action = applied;
-        for (k, a) in self.spec.file.actuators.iter().enumerate() {
-            let mut u = self.spec.action_levels[applied][k];
-            if let Some(s) = cfg.actuator_saturation {
-                u = u.clamp(-s, s);
-            }
-            u += a.bias;
-            if let Some(l) = a.limit {
-                u = u.clamp(-l, l);
-            }
-            self.levels[k] = u;
-        }
-        // Quadratic reward uses (x_t, u_t), the paper's eq. (2) and Gymnasium's Pendulum.
-        let reward = match &self.spec.file.reward {
-            RewardSpec::Survival => 1.0,
-            RewardSpec::Constant { value, .. } => *value,
-            RewardSpec::Quadratic {
-                q,
-                r,
-                target,
-                bonus,
-            } => {
-                let mut c = 0.0;
-                for (i, qi) in q.iter().enumerate() {
-                    let e = self.state[i] - target.as_ref().map_or(0.0, |t| t[i]);
-                    c += qi * e * e;
-                }
-                for (k, rk) in r.iter().enumerate() {
-                    c += rk * self.levels[k] * self.levels[k];
-                }
-                bonus - c
-            }
-        };
+        self.actuate(action);
+        let reward = self
+            .spec
+            .model()
+            .reward
+            .step_reward(&self.state, &self.levels);
+
         self.dynamics.step(&self.levels);
         self.dynamics.state(&mut self.scratch);
-        if self.noise.process.iter().any(|s| *s > 0.0) {
-            for (i, s) in self.noise.process.iter().enumerate() {
-                if *s > 0.0 {
-                    self.scratch[i] += s * rng::normal(&mut self.rng_process);
-                }
-            }
+        if self.process.apply(&mut self.scratch) {
             self.dynamics.set_state(&self.scratch);
             self.dynamics.state(&mut self.scratch);
         }
         self.t += 1;
-        let truncated = self.t >= self.spec.horizon();
+        let truncated = self.t >= self.spec.model().horizon;
         if self.scratch.iter().any(|v| !v.is_finite()) {
             // Keep the last finite state and observation; end the episode.
             self.status = Status::Done;
@@ -485,24 +374,17 @@ impl Env {
         }
         std::mem::swap(&mut self.state, &mut self.scratch);
         let terminated = self.check_termination();
-        let reward = match &self.spec.file.reward {
-            RewardSpec::Constant {
-                terminal: Some(r), ..
-            } if terminated => *r,
-            _ => reward,
+        let reward = self.spec.model().reward.settle(reward, terminated);
+
+        self.read_sensors();
+        let ctx = SensorCtx {
+            t: self.t,
+            state: &self.state,
         };
-        let fresh = self.measure();
-        let delivered = if self.noise.cfg.sensor_delay > 0 {
-            self.delayed.push_back(fresh);
-            self.delayed.pop_front().expect("delay buffer")
-        } else {
-            fresh
-        };
-        let dropped = self.noise.cfg.sensor_dropout > 0.0
-            && rng::uniform(&mut self.rng_faults, 0.0, 1.0) < self.noise.cfg.sensor_dropout;
-        if !dropped {
-            self.obs.copy_from_slice(&delivered);
+        for s in &mut self.sensors {
+            s.apply(&mut self.reading, &ctx);
         }
+        self.obs.copy_from_slice(&self.reading);
         if terminated || truncated {
             self.status = Status::Done;
         }
@@ -515,32 +397,52 @@ impl Env {
         })
     }
 
+    /// Runs the commanded action through the actuator chain into `self.levels`.
+    fn actuate(&mut self, action: usize) {
+        self.levels
+            .copy_from_slice(&self.spec.model().actions[action].levels);
+        let mut cmd = Command {
+            action,
+            levels: &mut self.levels,
+        };
+        let ctx = ActuatorCtx {
+            t: self.t,
+            last_applied: self.last_action,
+        };
+        for a in &mut self.actuators {
+            a.apply(&mut cmd, &ctx);
+        }
+        self.last_action = cmd.action;
+    }
+
     fn check_termination(&mut self) -> bool {
-        let mut need_poses = false;
-        for (sig, lo, hi) in &self.terminations {
-            match sig {
-                Signal::State(i) => {
-                    let v = self.state[*i];
-                    if v < *lo || v > *hi {
-                        return true;
-                    }
-                }
-                Signal::BodyPoint { .. } => need_poses = true,
+        let terminations = &self.spec.model().terminations;
+        let outside = |v: f64, t: &model::Termination| v < t.low || v > t.high;
+        for t in terminations {
+            if let Signal::State(i) = t.signal
+                && outside(self.state[i], t)
+            {
+                return true;
             }
         }
-        if !need_poses {
+        if !self.needs_poses {
             return false;
         }
-        self.refresh_poses();
-        for (sig, lo, hi) in &self.terminations {
-            if let Signal::BodyPoint { body, point, axis } = sig {
-                let [x, y, a] = self.poses[*body];
+        refresh_poses(
+            &mut *self.dynamics,
+            self.kinematics.as_mut(),
+            &self.state,
+            &mut self.poses,
+        );
+        for t in terminations {
+            if let Signal::BodyPoint { body, point, axis } = t.signal {
+                let [x, y, a] = self.poses[body];
                 let (s, c) = a.sin_cos();
                 let w = [
                     x + c * point[0] - s * point[1],
                     y + s * point[0] + c * point[1],
                 ];
-                if w[*axis] < *lo || w[*axis] > *hi {
+                if outside(w[axis], t) {
                     return true;
                 }
             }
@@ -548,18 +450,30 @@ impl Env {
         false
     }
 
-    fn refresh_poses(&mut self) {
-        if !self.dynamics.body_poses(&mut self.poses)
-            && let Some(k) = &mut self.kinematics
-        {
-            k.set_state(&self.state);
-            k.body_poses(&mut self.poses);
-        }
-    }
-
     /// World pose (x, y, angle) of every body at the current state, for drawing.
     pub fn body_poses(&mut self) -> &[[f64; 3]] {
-        self.refresh_poses();
+        refresh_poses(
+            &mut *self.dynamics,
+            self.kinematics.as_mut(),
+            &self.state,
+            &mut self.poses,
+        );
         &self.poses
+    }
+}
+
+/// Body poses at `state`: from the backend, or from the geometry-only rapier
+/// world when the backend (a closed-form reference) has no geometry.
+fn refresh_poses(
+    dynamics: &mut dyn Dynamics,
+    kinematics: Option<&mut rapier::RapierPlant>,
+    state: &[f64],
+    poses: &mut Vec<[f64; 3]>,
+) {
+    if !dynamics.body_poses(poses)
+        && let Some(k) = kinematics
+    {
+        k.set_state(state);
+        k.body_poses(poses);
     }
 }

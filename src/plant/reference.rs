@@ -9,11 +9,12 @@
 use std::f64::consts::PI;
 
 use super::Dynamics;
-use super::spec::{ActuatorKind, BodyKind, JointKind, JointSpec, PlantSpec};
+use super::PlantSpec;
+use super::model::{ActuatorTarget, BodyKind, Joint, JointKind};
 
 /// Builds the reference model named in `[plant] reference = "..."`.
 pub fn build(spec: &PlantSpec) -> anyhow::Result<Box<dyn Dynamics>> {
-    match spec.file.plant.reference.as_deref() {
+    match spec.model().reference.as_deref() {
         Some("cartpole") => Ok(Box::new(CartPole::from_spec(spec)?)),
         Some("acrobot") => Ok(Box::new(Acrobot::from_spec(spec)?)),
         Some("pendulum") => Ok(Box::new(Pendulum::from_spec(spec)?)),
@@ -52,7 +53,7 @@ pub struct CartPole {
 impl CartPole {
     /// Reads masses, pole half-length, gravity and dt from a cart-pole plant file.
     pub fn from_spec(spec: &PlantSpec) -> anyhow::Result<Self> {
-        let f = &spec.file;
+        let f = spec.model();
         let bad = |m: &str| anyhow::anyhow!("{}: reference model `cartpole`: {m}", spec.source);
         let names = spec.state_names();
         if names != ["x", "x_dot", "theta", "theta_dot"] {
@@ -63,31 +64,25 @@ impl CartPole {
         let slider = f
             .joints
             .iter()
-            .find(|j| j.kind == JointKind::Prismatic)
+            .position(|j| j.kind == JointKind::Prismatic)
             .ok_or_else(|| bad("needs a prismatic joint"))?;
         let hinge = f
             .joints
             .iter()
             .find(|j| j.kind == JointKind::Revolute)
             .ok_or_else(|| bad("needs a revolute joint"))?;
-        let mass = |name: &str| {
-            f.bodies
-                .iter()
-                .find(|b| b.name.get_ref() == name)
-                .and_then(|b| b.mass.as_ref().map(|m| *m.get_ref()))
-                .unwrap_or(0.0)
-        };
-        let force_actuator = spec
+        let force_actuator = f
             .actuators
             .iter()
-            .position(|a| matches!(a, ActuatorKind::JointForce { joint } if joint == slider.name.get_ref()))
+            .position(|a| a.target == ActuatorTarget::JointForce { joint: slider })
             .ok_or_else(|| bad("needs a joint-force actuator on the prismatic joint"))?;
+        let slider = &f.joints[slider];
         // The pivot-to-centre distance: the pole's body origin is its centre of mass.
         let length = hinge.anchor_child[0].hypot(hinge.anchor_child[1]);
         Ok(CartPole {
-            gravity: -f.plant.gravity[1],
-            masscart: mass(slider.child.get_ref()),
-            masspole: mass(hinge.child.get_ref()),
+            gravity: -f.gravity[1],
+            masscart: f.bodies[slider.child].mass,
+            masspole: f.bodies[hinge.child].mass,
             length,
             tau: spec.dt(),
             force_actuator,
@@ -139,7 +134,7 @@ impl Dynamics for CartPole {
     }
 }
 
-/// The pieces of a plant file the pendulum-like references read: a chain of
+/// The pieces of a plant the pendulum-like references read: a chain of
 /// revolute joints from a fixed body, with masses, inertias and anchors.
 struct Chain<'a> {
     spec: &'a PlantSpec,
@@ -164,70 +159,68 @@ impl<'a> Chain<'a> {
                 want.join(", ")
             )));
         }
-        for s in self.spec.file.state.get_ref() {
+        for s in &self.spec.model().states {
             if s.gain != 1.0 || s.offset != 0.0 {
                 return Err(self.bad(&format!(
                     "state `{}` must have gain 1 and offset 0 (the reference integrates raw joint coordinates)",
-                    s.name.get_ref()
+                    s.name
                 )));
             }
         }
         Ok(())
     }
 
-    /// The revolute joint whose child is `child`, or whose parent is a fixed body when `child` is None.
-    fn joint_from_fixed(&self) -> anyhow::Result<&'a JointSpec> {
-        let f = &self.spec.file;
-        f.joints
+    /// The first revolute joint whose parent is a fixed body, as an index.
+    fn joint_from_fixed(&self) -> anyhow::Result<usize> {
+        let m = self.spec.model();
+        m.joints
             .iter()
-            .find(|j| {
-                j.kind == JointKind::Revolute
-                    && f.bodies.iter().any(|b| {
-                        b.name.get_ref() == j.parent.get_ref() && b.kind == BodyKind::Fixed
-                    })
+            .position(|j| {
+                j.kind == JointKind::Revolute && m.bodies[j.parent].kind == BodyKind::Fixed
             })
             .ok_or_else(|| self.bad("needs a revolute joint from a fixed body"))
     }
 
-    fn joint_from(&self, parent: &str) -> anyhow::Result<&'a JointSpec> {
-        self.spec
-            .file
-            .joints
+    /// The first revolute joint whose parent is body `parent`, as an index.
+    fn joint_from(&self, parent: usize) -> anyhow::Result<usize> {
+        let m = self.spec.model();
+        m.joints
             .iter()
-            .find(|j| j.kind == JointKind::Revolute && j.parent.get_ref() == parent)
-            .ok_or_else(|| self.bad(&format!("needs a revolute joint on body `{parent}`")))
+            .position(|j| j.kind == JointKind::Revolute && j.parent == parent)
+            .ok_or_else(|| {
+                self.bad(&format!(
+                    "needs a revolute joint on body `{}`",
+                    m.bodies[parent].name
+                ))
+            })
+    }
+
+    fn joint(&self, j: usize) -> &'a Joint {
+        &self.spec.model().joints[j]
     }
 
     /// (mass, inertia about the centre of mass) of a body; the inertia must be explicit.
-    fn mass_inertia(&self, body: &str) -> anyhow::Result<(f64, f64)> {
-        let b = self
-            .spec
-            .file
-            .bodies
-            .iter()
-            .find(|b| b.name.get_ref() == body)
-            .ok_or_else(|| self.bad(&format!("body `{body}` missing")))?;
-        let m = b.mass.as_ref().map(|m| *m.get_ref());
-        let i = b.inertia.as_ref().map(|i| *i.get_ref());
-        match (m, i) {
-            (Some(m), Some(i)) => Ok((m, i)),
-            _ => Err(self.bad(&format!(
-                "body `{body}` needs explicit `mass` and `inertia`"
+    fn mass_inertia(&self, body: usize) -> anyhow::Result<(f64, f64)> {
+        let b = &self.spec.model().bodies[body];
+        match b.inertia {
+            Some(i) => Ok((b.mass, i)),
+            None => Err(self.bad(&format!(
+                "body `{}` needs explicit `mass` and `inertia`",
+                b.name
             ))),
         }
     }
 
-    fn torque_actuator(&self, joint: &JointSpec) -> anyhow::Result<usize> {
+    fn torque_actuator(&self, joint: usize) -> anyhow::Result<usize> {
         self.spec
+            .model()
             .actuators
             .iter()
-            .position(
-                |a| matches!(a, ActuatorKind::JointForce { joint: j } if j == joint.name.get_ref()),
-            )
+            .position(|a| a.target == ActuatorTarget::JointForce { joint })
             .ok_or_else(|| {
                 self.bad(&format!(
                     "needs a joint-force actuator on joint `{}`",
-                    joint.name.get_ref()
+                    self.joint(joint).name
                 ))
             })
     }
@@ -288,10 +281,11 @@ impl Acrobot {
             model: "acrobot",
         };
         c.states(&["theta1", "theta2", "theta1_dot", "theta2_dot"])?;
-        let shoulder = c.joint_from_fixed()?;
-        let elbow = c.joint_from(shoulder.child.get_ref())?;
-        let (m1, i1) = c.mass_inertia(shoulder.child.get_ref())?;
-        let (m2, i2) = c.mass_inertia(elbow.child.get_ref())?;
+        let shoulder = c.joint(c.joint_from_fixed()?);
+        let elbow_i = c.joint_from(shoulder.child)?;
+        let elbow = c.joint(elbow_i);
+        let (m1, i1) = c.mass_inertia(shoulder.child)?;
+        let (m2, i2) = c.mass_inertia(elbow.child)?;
         let a = shoulder.anchor_child;
         let b = elbow.anchor_parent;
         Ok(Acrobot {
@@ -302,13 +296,13 @@ impl Acrobot {
             lc2: norm(elbow.anchor_child),
             i1,
             i2,
-            g: -spec.file.plant.gravity[1],
+            g: -spec.model().gravity[1],
             dt: spec.dt(),
             max_vel: [
                 shoulder.max_speed.unwrap_or(f64::INFINITY),
                 elbow.max_speed.unwrap_or(f64::INFINITY),
             ],
-            torque_actuator: c.torque_actuator(elbow)?,
+            torque_actuator: c.torque_actuator(elbow_i)?,
             state: [0.0; 4],
         })
     }
@@ -397,18 +391,19 @@ impl Pendulum {
             model: "pendulum",
         };
         c.states(&["theta", "theta_dot"])?;
-        let pivot = c.joint_from_fixed()?;
-        let (m, i) = c.mass_inertia(pivot.child.get_ref())?;
+        let pivot_i = c.joint_from_fixed()?;
+        let pivot = c.joint(pivot_i);
+        let (m, i) = c.mass_inertia(pivot.child)?;
         let lc = norm(pivot.anchor_child);
-        let g = -spec.file.plant.gravity[1];
+        let g = -spec.model().gravity[1];
         let i_pivot = i + m * lc * lc;
         Ok(Pendulum {
             gravity_coeff: m * g * lc / i_pivot,
             torque_coeff: 1.0 / i_pivot,
             dt: spec.dt(),
             max_speed: pivot.max_speed.unwrap_or(f64::INFINITY),
-            wrap: spec.file.state.get_ref()[0].wrap,
-            torque_actuator: c.torque_actuator(pivot)?,
+            wrap: spec.model().states[0].wrap,
+            torque_actuator: c.torque_actuator(pivot_i)?,
             state: [0.0; 2],
         })
     }

@@ -17,7 +17,7 @@ use rerun::components::{Color, DrawOrder, Radius};
 use rerun::datatypes::{Angle, RotationAxisAngle};
 
 use crate::plant::PlantSpec;
-use crate::plant::spec::{BodyKind, JointKind, ShapeSpec};
+use crate::plant::model::{BodyKind, JointKind, ShapeSpec};
 
 use super::path;
 use super::store::Store;
@@ -150,32 +150,29 @@ fn rgb(c: [u8; 3]) -> Color {
 
 impl Scene {
     pub fn new(spec: &PlantSpec) -> Self {
-        let f = &spec.file;
-        let bodies: Vec<BodyDraw> = f
+        let m = spec.model();
+        let bodies: Vec<BodyDraw> = m
             .bodies
             .iter()
             .enumerate()
             .map(|(i, b)| BodyDraw {
-                name: b.name.get_ref().clone(),
+                name: b.name.clone(),
                 fixed: b.kind == BodyKind::Fixed,
                 shape: b.shape.clone(),
                 color: b.color.unwrap_or(PALETTE[i % PALETTE.len()]),
                 fixed_pose: [b.position[0], b.position[1], b.angle],
             })
             .collect();
-        let index = |n: &str| bodies.iter().position(|b| b.name == n);
-        let joints = f
+        let joints = m
             .joints
             .iter()
-            .filter_map(|j| {
-                Some(JointDraw {
-                    name: j.name.get_ref().clone(),
-                    parent: index(j.parent.get_ref())?,
-                    child: index(j.child.get_ref())?,
-                    anchor_parent: j.anchor_parent,
-                    anchor_child: j.anchor_child,
-                    prismatic: j.kind == JointKind::Prismatic,
-                })
+            .map(|j| JointDraw {
+                name: j.name.clone(),
+                parent: j.parent,
+                child: j.child,
+                anchor_parent: j.anchor_parent,
+                anchor_child: j.anchor_child,
+                prismatic: j.kind == JointKind::Prismatic,
             })
             .collect();
         let mut scene = Scene {

@@ -1,0 +1,61 @@
+//! The human-readable description of a plant: its card (the file's leading
+//! comment block) and the facts `cpsbench plants NAME` prints under it.
+
+use std::fmt::Write;
+
+use super::PlantSpec;
+
+impl PlantSpec {
+    /// The leading comment block of the file: the plant's card.
+    pub fn card(&self) -> String {
+        let mut out = String::new();
+        for line in self.text.lines() {
+            let t = line.trim_start();
+            if let Some(rest) = t.strip_prefix('#') {
+                out.push_str(rest.strip_prefix(' ').unwrap_or(rest));
+                out.push('\n');
+            } else if t.is_empty() {
+                out.push('\n');
+            } else {
+                break;
+            }
+        }
+        out.trim_end().to_string()
+    }
+
+    /// Source, timing, backends, the action set (as the file lists each
+    /// action's levels) and the observation names, one item per line.
+    pub fn facts(&self) -> String {
+        let m = &self.model;
+        let mut out = String::new();
+        // Writing to a String cannot fail.
+        let _ = writeln!(out, "Source: {}", self.source);
+        let _ = writeln!(
+            out,
+            "dt {} s, {} substeps, horizon {} steps, backends: rapier{}",
+            m.dt,
+            m.substeps,
+            m.horizon,
+            if m.reference.is_some() {
+                ", reference"
+            } else {
+                ""
+            }
+        );
+        let _ = writeln!(out, "Actions:");
+        for (i, a) in self.file.actions.get_ref().iter().enumerate() {
+            let lv: Vec<String> = a
+                .levels
+                .get_ref()
+                .iter()
+                .map(|(k, v)| format!("{k} = {v}"))
+                .collect();
+            let _ = writeln!(out, "  {i}  {:<14} {}", a.name, lv.join(", "));
+        }
+        let _ = writeln!(out, "Observation:");
+        for (i, o) in m.observations.iter().enumerate() {
+            let _ = writeln!(out, "  {i}  {}", o.name);
+        }
+        out
+    }
+}

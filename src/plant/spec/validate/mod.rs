@@ -1,0 +1,159 @@
+//! Validation: the parsed [`PlantFile`] checked section by section and
+//! resolved into a [`PlantModel`] (names become indices, spans are dropped).
+//!
+//! Sections are checked in file-dependency order — `[plant]`, bodies (and
+//! `rest_on`), joints, actuators, actions, state, observation, termination,
+//! reward — and the first error wins, so a file with several mistakes is
+//! always reported the same way.
+
+mod mechanics;
+mod signals;
+
+use std::ops::Range;
+
+use toml::Spanned;
+
+use super::schema::{PlantFile, PlantSection};
+use super::{SpecError, line_of};
+use crate::plant::model::{PlantModel, RewardSpec};
+
+/// Where errors point: the file's name and text.
+struct Ctx<'a> {
+    source: &'a str,
+    text: &'a str,
+}
+
+impl Ctx<'_> {
+    /// An error at the line of a span.
+    fn err(&self, span: Range<usize>, message: impl Into<String>) -> SpecError {
+        self.at_line(line_of(self.text, span.start), message)
+    }
+
+    /// An error at a given line.
+    fn at_line(&self, line: usize, message: impl Into<String>) -> SpecError {
+        SpecError {
+            file: self.source.to_string(),
+            line,
+            message: message.into(),
+        }
+    }
+
+    /// Index of body `name` in `names`, or an error at the reference listing
+    /// the declared bodies (sorted): the reference is more often misspelt than missing.
+    fn body_index(&self, names: &[String], name: &Spanned<String>) -> Result<usize, SpecError> {
+        names
+            .iter()
+            .position(|n| n == name.get_ref())
+            .ok_or_else(|| {
+                let mut known = names.to_vec();
+                known.sort();
+                self.err(
+                    name.span(),
+                    format!(
+                        "refers to body `{}`, which is not declared in `[[bodies]]` (bodies: {})",
+                        name.get_ref(),
+                        known.join(", ")
+                    ),
+                )
+            })
+    }
+}
+
+/// Checks `f` and resolves it; `source` and `text` locate errors.
+pub(super) fn validate(f: &PlantFile, source: &str, text: &str) -> Result<PlantModel, SpecError> {
+    let cx = Ctx { source, text };
+    let (dt, substeps, horizon) = cx.plant_section(&f.plant)?;
+    let bodies = cx.bodies(f)?;
+    let joints = cx.joints(f, &bodies)?;
+    let actuators = cx.actuators(f, &bodies, &joints)?;
+    let actions = cx.actions(f, &actuators)?;
+    let states = cx.states(f, &bodies, &joints)?;
+    let observations = cx.observations(f, &states)?;
+    let terminations = cx.terminations(f, &bodies, &states)?;
+    cx.reward(&f.reward, states.len(), actuators.len())?;
+    let noop_action = actions
+        .iter()
+        .position(|a| a.levels.iter().all(|x| *x == 0.0))
+        .unwrap_or(0);
+    let p = &f.plant;
+    Ok(PlantModel {
+        name: p.name.clone(),
+        summary: p.summary.clone(),
+        gravity: p.gravity,
+        dt,
+        substeps,
+        horizon,
+        reference: p.reference.clone(),
+        success: p.success,
+        bodies,
+        joints,
+        actuators,
+        actions,
+        noop_action,
+        states,
+        observations,
+        terminations,
+        reward: f.reward.clone(),
+        train_defaults: f
+            .defaults
+            .as_ref()
+            .and_then(|d| d.get("train"))
+            .and_then(|t| t.as_table())
+            .cloned(),
+    })
+}
+
+impl Ctx<'_> {
+    /// `[plant]`: positive finite dt, at least one substep and one step.
+    fn plant_section(&self, p: &PlantSection) -> Result<(f64, usize, usize), SpecError> {
+        let dt = *p.dt.get_ref();
+        if !(dt > 0.0 && dt.is_finite()) {
+            return Err(self.err(
+                p.dt.span(),
+                format!("field `plant.dt` must be a positive number of seconds, got {dt}"),
+            ));
+        }
+        if *p.substeps.get_ref() == 0 {
+            return Err(self.err(
+                p.substeps.span(),
+                "field `plant.substeps` must be at least 1",
+            ));
+        }
+        if *p.horizon.get_ref() == 0 {
+            return Err(self.err(
+                p.horizon.span(),
+                "field `plant.horizon` must be at least 1 step",
+            ));
+        }
+        Ok((dt, *p.substeps.get_ref(), *p.horizon.get_ref()))
+    }
+
+    /// `[reward]`: a quadratic reward's vectors match the state and actuator counts.
+    fn reward(&self, reward: &RewardSpec, n: usize, actuators: usize) -> Result<(), SpecError> {
+        let RewardSpec::Quadratic {
+            q,
+            r,
+            target,
+            bonus,
+        } = reward
+        else {
+            return Ok(());
+        };
+        let line = line_of(self.text, self.text.find("[reward]").unwrap_or(0));
+        if !bonus.is_finite() {
+            return Err(self.at_line(
+                line,
+                format!("quadratic reward: `bonus` must be finite, got {bonus}"),
+            ));
+        }
+        if q.len() != n || r.len() != actuators || target.as_ref().is_some_and(|t| t.len() != n) {
+            return Err(self.at_line(
+                line,
+                format!(
+                    "quadratic reward: `q` needs {n} entries (one per state), `r` {actuators} (one per actuator), `target` {n}"
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
