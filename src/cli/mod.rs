@@ -126,7 +126,7 @@ impl NoiseArgs {
             sigma: self.noise,
             ..self.faults.to_config()?
         };
-        cfg.validate()?;
+        cfg.validate().map_err(|e| noise_flag_error(e.into()))?;
         Ok(cfg)
     }
 }
@@ -160,8 +160,18 @@ impl FaultArgs {
             },
             actuator_saturation: self.actuator_saturation,
         };
-        cfg.validate()?;
+        cfg.validate().map_err(|e| noise_flag_error(e.into()))?;
         Ok(cfg)
+    }
+}
+
+/// Spells a [`crate::noise::FieldError`] of a flag-built [`NoiseConfig`] with
+/// the flag's name (`sigma` is `--noise`, `obs_noise` is `--obs-noise`, …).
+pub(crate) fn noise_flag_error(e: anyhow::Error) -> anyhow::Error {
+    match e.downcast_ref::<crate::noise::FieldError>() {
+        Some(f) if f.field == "sigma" => anyhow::anyhow!("--noise {}", f.message),
+        Some(f) => anyhow::anyhow!("--{}: {}", f.field.replace('_', "-"), f.message),
+        None => e,
     }
 }
 

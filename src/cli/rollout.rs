@@ -54,7 +54,8 @@ pub fn run(a: RolloutArgs) -> anyhow::Result<()> {
         anyhow::bail!("--episodes must be at least 1");
     }
     let spec = Arc::new(spec::resolve(&a.plant)?);
-    let mut env = Env::new(spec.clone(), a.backend, &a.noise.to_config()?)?;
+    let mut env = Env::new(spec.clone(), a.backend, &a.noise.to_config()?)
+        .map_err(super::noise_flag_error)?;
     let init = a
         .init
         .as_deref()
