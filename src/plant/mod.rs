@@ -1,6 +1,6 @@
 //! Plants: the file format ([`spec`]) validated into a resolved, index-based
 //! [`model`], built as a rapier2d world ([`rapier`]) or as a closed-form
-//! reference ([`reference`]), and the Gymnasium-style [`Env`] API that wraps
+//! reference ([`reference`](mod@reference)), and the Gymnasium-style [`Env`] API that wraps
 //! a backend with the noise and fault channels of [`crate::noise`], reward,
 //! termination and truncation.
 

@@ -1,4 +1,4 @@
-//! The physics backend: a [`PlantSpec`] built into a rapier2d world.
+//! The physics backend: a [`PlantSpec`](crate::plant::PlantSpec) built into a rapier2d world.
 //!
 //! Bodies become rapier rigid bodies with mass properties from their parry2d
 //! shape (or the file's explicit mass/inertia); joints become **multibody**

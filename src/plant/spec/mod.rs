@@ -1,6 +1,6 @@
 //! The plant file format: `envs/<name>.toml`, deserialised with serde
-//! ([`schema`]), validated into a [`PlantModel`] ([`validate`]), described by
-//! its card ([`card`]) and found by name ([`registry`]).
+//! ([`schema`]), validated into a [`PlantModel`] (`validate`), described by
+//! its card ([`PlantSpec::card`]) and found by name ([`resolve`], [`available`]).
 //!
 //! A plant file is data, not code: bodies (a parry2d shape, mass, inertia,
 //! pose), joints between them (prismatic / revolute, built as rapier
