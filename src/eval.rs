@@ -137,7 +137,7 @@ pub fn evaluate(
     let mut successes = 0usize;
     for e in 0..episodes {
         let r = evaluate_episode(policy, &mut env, setup, e, &mut NoObserver)?;
-        if is_success(setup.spec.file.plant.success, &r) {
+        if is_success(setup.spec.model().success, &r) {
             successes += 1;
         }
         returns.push(r.ret);

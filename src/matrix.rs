@@ -325,11 +325,6 @@ impl Matrix {
     }
 }
 
-/// The `[defaults.train]` table of a plant file, if any.
-pub fn plant_train_defaults(s: &PlantSpec) -> Option<toml::Table> {
-    s.file.defaults.as_ref()?.get("train")?.as_table().cloned()
-}
-
 /// `--shard i/n`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Shard {
@@ -421,7 +416,8 @@ pub fn run(m: &Matrix, opts: &RunOptions) -> anyhow::Result<RunSummary> {
     crate::io::ensure_writable_dir(&opts.out)?;
     let matrix_json = opts.out.join("matrix.json");
     if matrix_json.exists() {
-        let old: Option<Matrix> = serde_json::from_str(&std::fs::read_to_string(&matrix_json)?).ok();
+        let old: Option<Matrix> =
+            serde_json::from_str(&std::fs::read_to_string(&matrix_json)?).ok();
         // A different matrix may only replace one that left no finished cells
         // (e.g. a committed summary without its cells): results are never mixed.
         // Any finished cell counts, even one an older matrix.json cannot name.

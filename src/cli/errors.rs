@@ -2,20 +2,8 @@
 //! command line the user typed flags, so this layer says `--lr`, `--noise`,
 //! `--obs-noise` for values that came from flags.
 
+use cpsbench::noise::FieldError;
 use cpsbench::train::resolve::{COMMAND_LINE_SOURCE, ResolveError};
-
-/// The noise and fault fields of `NoiseConfig` and the flags that set them.
-const NOISE_FLAGS: &[(&str, &str)] = &[
-    ("sigma", "--noise σ"),
-    ("process_noise", "--process-noise"),
-    ("obs_noise", "--obs-noise"),
-    ("sensor_delay", "--sensor-delay"),
-    ("quantization", "--quantization"),
-    ("sensor_dropout", "--sensor-dropout"),
-    ("actuator_dropout", "--actuator-dropout"),
-    ("dropout_fallback", "--dropout-fallback"),
-    ("actuator_saturation", "--actuator-saturation"),
-];
 
 /// Rewrites a field name at the start of `msg` (`field: …`, `` `field` …``) into its flag.
 fn rename_leading(msg: &str, table: &[(&str, &str)]) -> Option<String> {
@@ -31,11 +19,12 @@ fn rename_leading(msg: &str, table: &[(&str, &str)]) -> Option<String> {
     None
 }
 
-/// For errors from noise settings given as flags: names the flag instead of the field.
+/// For errors from noise settings given as flags: the library's
+/// [`FieldError`] names a `NoiseConfig` field; this names the flag.
 pub fn noise_flags(e: anyhow::Error) -> anyhow::Error {
-    let msg = format!("{e:#}");
-    match rename_leading(&msg, NOISE_FLAGS) {
-        Some(m) => anyhow::anyhow!(m),
+    match e.downcast_ref::<FieldError>() {
+        Some(f) if f.field == "sigma" => anyhow::anyhow!("--noise {}", f.message),
+        Some(f) => anyhow::anyhow!("--{}: {}", f.field.replace('_', "-"), f.message),
         None => e,
     }
 }
@@ -78,18 +67,24 @@ mod tests {
     use super::*;
 
     #[test]
-    fn leading_fields_become_flags() {
-        let e = noise_flags(anyhow::anyhow!(
-            "`sigma` must be a finite number ≥ 0, got -1"
-        ));
+    fn fields_become_flags() {
+        let e = noise_flags(anyhow::Error::new(FieldError {
+            field: "sigma",
+            message: "σ must be a finite number ≥ 0, got -1".into(),
+        }));
         assert_eq!(
             e.to_string(),
             "--noise σ must be a finite number ≥ 0, got -1"
         );
-        let e = noise_flags(anyhow::anyhow!("obs_noise: expected 1 or 4 values, got 2"));
+        let e = noise_flags(anyhow::Error::new(FieldError {
+            field: "obs_noise",
+            message: "expected 1 or 4 values, got 2".into(),
+        }));
         assert_eq!(e.to_string(), "--obs-noise: expected 1 or 4 values, got 2");
+        let e = flag(anyhow::anyhow!("s_max: no"), "s_max", "--s-max");
+        assert_eq!(e.to_string(), "--s-max: no");
         // Only a leading field is renamed, and only a whole word.
-        let e = noise_flags(anyhow::anyhow!("sigmas: no"));
-        assert_eq!(e.to_string(), "sigmas: no");
+        let e = flag(anyhow::anyhow!("s_maxima: no"), "s_max", "--s-max");
+        assert_eq!(e.to_string(), "s_maxima: no");
     }
 }

@@ -108,7 +108,7 @@ impl NoiseArgs {
         if let Some(s) = self.noise {
             cfg.sigma = s;
         }
-        cfg.validate().map_err(errors::noise_flags)?;
+        cfg.validate().map_err(|e| errors::noise_flags(e.into()))?;
         Ok(cfg)
     }
 }
@@ -117,7 +117,7 @@ impl FaultArgs {
     /// Converts the flags into a validated [`NoiseConfig`] with σ = 0.
     pub fn to_config(&self) -> anyhow::Result<NoiseConfig> {
         let cfg = self.unvalidated()?;
-        cfg.validate().map_err(errors::noise_flags)?;
+        cfg.validate().map_err(|e| errors::noise_flags(e.into()))?;
         Ok(cfg)
     }
 

@@ -243,13 +243,7 @@ fn make_actor<'a>(
             n,
         )))
     } else if name == "zero" {
-        let noop = env
-            .spec()
-            .action_levels
-            .iter()
-            .position(|l| l.iter().all(|x| *x == 0.0))
-            .unwrap_or(0);
-        Ok(Box::new(ConstantActor(noop)))
+        Ok(Box::new(ConstantActor(env.spec().model().noop_action)))
     } else if let Some(f) = name.strip_prefix("scripted:") {
         Ok(Box::new(ScriptedActor::from_file(f, n)?))
     } else {

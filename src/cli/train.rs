@@ -317,7 +317,7 @@ pub fn run(a: TrainArgs, given: &[String]) -> anyhow::Result<()> {
         recorder,
     };
     let outcome = train::train(&cfg, spec.clone(), &noise, &mut prog)
-        .map_err(|e| errors::flag(e, "s_max", "--s-max"))?;
+        .map_err(|e| errors::flag(errors::noise_flags(e), "s_max", "--s-max"))?;
     bar.finish_and_clear();
     let rc = RunConfig {
         cpsbench_version: env!("CARGO_PKG_VERSION").into(),

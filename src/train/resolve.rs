@@ -118,10 +118,10 @@ impl Layer {
 
     /// The layer of a plant's `[defaults.train]`, if it has one.
     pub fn plant_defaults(spec: &PlantSpec) -> Option<Self> {
-        let t = crate::matrix::plant_train_defaults(spec)?;
+        let t = spec.train_defaults()?;
         Some(Layer::from_toml(
             format!("plant {} [defaults.train] ({})", spec.name(), spec.source),
-            &t,
+            t,
         ))
     }
 }
