@@ -28,6 +28,7 @@ pub mod plant;
 pub mod policy;
 pub mod record;
 pub mod report;
+pub mod results;
 pub mod rng;
 pub mod rollout;
 pub mod train;

@@ -1,0 +1,123 @@
+//! Computing one cell: train, evaluate at every σ, optionally record, and
+//! write the cell directory atomically (see [`super::store`]).
+
+use std::path::Path;
+use std::sync::Arc;
+use std::time::Instant;
+
+use super::store;
+use super::{Cell, Matrix, RecordMode};
+use crate::eval;
+use crate::noise::NoiseConfig;
+use crate::plant::{PlantSpec, spec};
+use crate::results::Timing;
+use crate::train;
+
+/// Outcome of one cell.
+#[derive(Debug, Clone)]
+pub struct CellResult {
+    /// The cell.
+    pub key: String,
+    /// Evaluation at each σ.
+    pub evals: Vec<eval::EvalSummary>,
+}
+
+/// Trains and evaluates one cell into `cells/<key>/` atomically. Returns its
+/// results and the (train, eval) wall seconds.
+pub fn run_cell(m: &Matrix, cell: &Cell, out: &Path) -> anyhow::Result<(CellResult, f64, f64)> {
+    let spec = Arc::new(spec::resolve(&cell.config.plant)?);
+    let partial = store::fresh_partial(out, &cell.key)?;
+    let noise = NoiseConfig::default();
+    let mut outcome = train::train(&cell.config, spec.clone(), &noise, &mut train::Quiet)?;
+    let t_eval = Instant::now();
+    let mut evals = Vec::new();
+    let mut eval_steps = 0usize;
+    for (j, s) in m.eval_noise.iter().enumerate() {
+        let r = eval::evaluate(
+            outcome.policy.as_mut(),
+            &spec,
+            cell.config.backend,
+            &noise,
+            *s,
+            j,
+            m.eval_episodes,
+            cell.eval_seed,
+            m.greedy,
+            None,
+        )?;
+        eval_steps += r.lengths.iter().sum::<usize>();
+        evals.push(r);
+    }
+    if m.record == RecordMode::BestWorst {
+        record_cell(m, cell, &spec, outcome.policy.as_mut(), &evals, &partial)?;
+    }
+    let eval_seconds = t_eval.elapsed().as_secs_f64();
+    let rc = train::RunConfig {
+        cpsbench_version: env!("CARGO_PKG_VERSION").into(),
+        exp: cell.key.clone(),
+        train: cell.config.clone(),
+        noise: noise.clone(),
+        plant_source: spec.source.clone(),
+        num_params: outcome.policy.num_params(),
+    };
+    train::save_run(&partial, &rc, &outcome)?;
+    // save_run wrote the training timing; the cell's adds its evaluation.
+    let timing =
+        Timing::train(outcome.seconds, outcome.env_steps).with_eval(eval_seconds, eval_steps);
+    store::write_cell_results(&partial, cell, &evals, &timing)?;
+    store::finish_cell(out, &cell.key, &partial)?;
+    outcome.log.clear();
+    Ok((
+        CellResult {
+            key: cell.key.clone(),
+            evals,
+        },
+        outcome.seconds,
+        eval_seconds,
+    ))
+}
+
+/// Records, per σ, the best, worst and median evaluation episode of a cell into
+/// `eval_sigma<σ>.rrd` (re-running those episodes from their seeds), so a big
+/// matrix stays at a few hundred kB of recordings per cell and σ.
+fn record_cell(
+    m: &Matrix,
+    cell: &Cell,
+    spec: &Arc<PlantSpec>,
+    policy: &mut dyn crate::policy::Policy,
+    evals: &[eval::EvalSummary],
+    dir: &Path,
+) -> anyhow::Result<()> {
+    for (j, r) in evals.iter().enumerate() {
+        let picks = crate::record::best_worst_median_labeled(&r.returns);
+        let meta = crate::record::RecordMeta {
+            agent: cell.agent.clone(),
+            seed: cell.seed,
+            title: format!(
+                "{} at σ = {} (best, worst, median of {})",
+                cell.key, r.sigma, r.episodes
+            ),
+            episode_labels: picks.iter().map(|(_, l)| l.clone()).collect(),
+            extra: vec![
+                ("cell".into(), cell.key.clone()),
+                ("matrix".into(), m.name.clone()),
+            ],
+        };
+        let episodes: Vec<usize> = picks.iter().map(|(i, _)| *i).collect();
+        let path = dir.join(format!("eval_sigma{}.rrd", r.sigma));
+        crate::record::record_eval_episodes(
+            &path,
+            policy,
+            spec,
+            cell.config.backend,
+            &NoiseConfig::default(),
+            r.sigma,
+            j,
+            cell.eval_seed,
+            m.greedy,
+            &episodes,
+            &meta,
+        )?;
+    }
+    Ok(())
+}

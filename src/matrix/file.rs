@@ -1,0 +1,192 @@
+//! The matrix file: its TOML schema, parsing and validation, and the resolved
+//! [`Matrix`] that is written as `matrix.json` and read back by `--resume`,
+//! `merge` and `report`.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::plant::spec;
+use crate::train::TrainConfig;
+
+/// `record = ...` in a matrix file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum RecordMode {
+    /// No recordings.
+    #[default]
+    None,
+    /// Per cell and σ, one `.rrd` with the best, worst and median evaluation episode.
+    BestWorst,
+}
+
+/// The `[matrix]` table.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct MatrixSection {
+    /// Name of the study.
+    pub name: String,
+    /// Matrix seed: every cell's seed is derived from it and the cell key.
+    #[serde(default)]
+    pub seed: u64,
+    /// Plants (names from `cpsbench plants` or paths to .toml files).
+    pub plants: Vec<String>,
+    /// Agent presets by name (see `assets/agents.toml`); `[[agents]]` tables add more.
+    #[serde(default)]
+    pub agents: Vec<String>,
+    /// Training seeds (labels of the cells; the actual seed is derived).
+    pub seeds: Vec<u64>,
+    /// Training-time observation-noise σ levels.
+    #[serde(default = "zero_list")]
+    pub train_noise: Vec<f64>,
+    /// Evaluation σ levels.
+    pub eval_noise: Vec<f64>,
+    /// Evaluation rollouts M per σ.
+    pub eval_episodes: usize,
+    /// Argmax actions at evaluation instead of sampling.
+    #[serde(default)]
+    pub greedy: bool,
+    /// This matrix is the paper's study: put the published numbers beside ours.
+    #[serde(default)]
+    pub paper: bool,
+    /// Recordings per cell.
+    #[serde(default)]
+    pub record: RecordMode,
+}
+
+fn zero_list() -> Vec<f64> {
+    vec![0.0]
+}
+
+/// A matrix file as written.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MatrixFile {
+    matrix: MatrixSection,
+    #[serde(default)]
+    agents: Vec<toml::Table>,
+}
+
+/// A resolved matrix: every agent's full TrainConfig, ready to run.
+///
+/// This is also the schema of `matrix.json`: the run writes it, and `--resume`,
+/// `merge` and `report` read it back with this same type.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct Matrix {
+    /// Study name.
+    pub name: String,
+    /// Matrix seed (also seeds the report's bootstrap).
+    pub seed: u64,
+    /// Plant names, in declared order.
+    pub plants: Vec<String>,
+    /// Agent name → its options (before the cell sets plant, seed and noise).
+    pub agents: BTreeMap<String, TrainConfig>,
+    /// Agents in declared order.
+    pub agent_order: Vec<String>,
+    /// Training seeds.
+    pub seeds: Vec<u64>,
+    /// Training σ levels.
+    pub train_noise: Vec<f64>,
+    /// Evaluation σ levels.
+    pub eval_noise: Vec<f64>,
+    /// Evaluation rollouts M per σ.
+    pub eval_episodes: usize,
+    /// Greedy (argmax) evaluation actions instead of sampled ones.
+    pub greedy: bool,
+    /// This matrix is the paper's study: print the paper's numbers beside ours.
+    #[serde(default)]
+    pub paper: bool,
+    /// Recording mode.
+    #[serde(default)]
+    pub record: RecordMode,
+}
+
+impl Matrix {
+    /// Reads and validates a matrix file.
+    pub fn from_path(path: &Path) -> anyhow::Result<Self> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| anyhow::anyhow!("cannot read matrix file {}: {e}", path.display()))?;
+        Self::parse(&text, &path.display().to_string())
+    }
+
+    /// Reads a `matrix.json` written by a matrix run, naming the file on error.
+    pub fn read_json(path: &Path) -> anyhow::Result<Self> {
+        crate::results::read_json(path)
+    }
+
+    /// Writes this matrix as `matrix.json` at `path`, atomically.
+    pub fn write_json(&self, path: &Path) -> anyhow::Result<()> {
+        crate::io::write_json(path, self)
+    }
+
+    /// Parses and validates matrix text; `source` names it in errors.
+    pub fn parse(text: &str, source: &str) -> anyhow::Result<Self> {
+        let f: MatrixFile = toml::from_str(text).map_err(|e| {
+            let line = e.span().map(|s| spec::line_of(text, s.start)).unwrap_or(1);
+            anyhow::anyhow!("{source}:{line}: {}", e.message())
+        })?;
+        let m = &f.matrix;
+        let bad = |msg: String| anyhow::anyhow!("{source}: {msg}");
+        if m.plants.is_empty() {
+            return Err(bad(
+                "`matrix.plants` is empty: list at least one plant".into()
+            ));
+        }
+        if m.seeds.is_empty() {
+            return Err(bad(
+                "`matrix.seeds` is empty: list at least one training seed".into(),
+            ));
+        }
+        if m.train_noise.is_empty() {
+            return Err(bad("`matrix.train_noise` is empty".into()));
+        }
+        if m.eval_noise.is_empty() {
+            return Err(bad(
+                "`matrix.eval_noise` is empty: list at least one evaluation σ".into(),
+            ));
+        }
+        for (name, list) in [
+            ("train_noise", &m.train_noise),
+            ("eval_noise", &m.eval_noise),
+        ] {
+            if let Some(x) = list.iter().find(|x| !(x.is_finite() && **x >= 0.0)) {
+                return Err(bad(format!(
+                    "`matrix.{name}` has σ = {x}; σ must be a finite number ≥ 0"
+                )));
+            }
+        }
+        if m.eval_episodes == 0 {
+            return Err(bad("`matrix.eval_episodes` must be at least 1".into()));
+        }
+        for p in &m.plants {
+            spec::resolve(p).map_err(|e| bad(format!("plant `{p}`: {e:#}")))?;
+        }
+        let (agents, order) = super::cells::resolve_agents(m, &f.agents, source)?;
+        let matrix = Matrix {
+            name: m.name.clone(),
+            seed: m.seed,
+            plants: m.plants.clone(),
+            agents,
+            agent_order: order,
+            seeds: m.seeds.clone(),
+            train_noise: m.train_noise.clone(),
+            eval_noise: m.eval_noise.clone(),
+            eval_episodes: m.eval_episodes,
+            greedy: m.greedy,
+            paper: m.paper,
+            record: m.record,
+        };
+        let cells = matrix.cells()?;
+        let mut seen = BTreeMap::new();
+        for c in &cells {
+            if seen.insert(c.key.clone(), ()).is_some() {
+                return Err(bad(format!(
+                    "duplicate cell key `{}`: a plant, agent, seed or training σ is listed twice",
+                    c.key
+                )));
+            }
+        }
+        Ok(matrix)
+    }
+}

@@ -1,0 +1,83 @@
+//! Combining shard directories of one matrix into one result directory.
+
+use std::path::{Path, PathBuf};
+
+use super::Matrix;
+use super::store::{self, StoreError, cell_complete, cell_dir};
+use super::summary::write_summary;
+use crate::io::write_text;
+use crate::results;
+
+/// Combines shard directories into `out`: checks they ran the same matrix,
+/// copies their cells (identical cells may appear in several), and rebuilds
+/// `summary.csv`. Returns the matrix, the number of cells copied and whether
+/// the matrix is now complete.
+pub fn merge(dirs: &[PathBuf], out: &Path) -> anyhow::Result<(Matrix, usize, bool)> {
+    if dirs.is_empty() {
+        anyhow::bail!("merge needs at least one shard directory");
+    }
+    let mut matrix: Option<(Matrix, String, PathBuf)> = None;
+    for d in dirs {
+        let p = d.join(results::MATRIX_JSON);
+        if !p.exists() {
+            anyhow::bail!("{} is not a matrix result (no matrix.json)", d.display());
+        }
+        let m = Matrix::read_json(&p)?;
+        match &matrix {
+            None => {
+                let src = std::fs::read_to_string(d.join("matrix.toml")).unwrap_or_default();
+                matrix = Some((m, src, d.clone()));
+            }
+            Some((m0, _, d0)) => {
+                if &m != m0 {
+                    anyhow::bail!(
+                        "{} and {} ran different matrices; only shards of one matrix can be merged",
+                        d0.display(),
+                        d.display()
+                    );
+                }
+            }
+        }
+    }
+    let (m, src, _) = matrix.expect("at least one");
+    crate::io::ensure_writable_dir(out)?;
+    let out_matrix = out.join(results::MATRIX_JSON);
+    if out_matrix.exists() && Matrix::read_json(&out_matrix)? != m {
+        return Err(StoreError::DifferentMatrix {
+            dir: out.to_path_buf(),
+        }
+        .into());
+    }
+    m.write_json(&out_matrix)?;
+    write_text(&out.join("matrix.toml"), &src)?;
+    std::fs::create_dir_all(out.join("cells"))?;
+    let mut copied = 0;
+    for c in m.cells()? {
+        for d in dirs {
+            if !cell_complete(d, &c.key) {
+                continue;
+            }
+            let target = cell_dir(out, &c.key);
+            if cell_complete(out, &c.key) {
+                let a = std::fs::read(cell_dir(d, &c.key).join(results::EVAL))?;
+                let b = std::fs::read(target.join(results::EVAL))?;
+                if a != b && d.canonicalize().ok() != out.canonicalize().ok() {
+                    anyhow::bail!(
+                        "cell {} differs between shards ({}): results are not reproducible",
+                        c.key,
+                        d.display()
+                    );
+                }
+                continue;
+            }
+            let tmp = store::partial_dir(out, &c.key);
+            let _ = std::fs::remove_dir_all(&tmp);
+            store::copy_dir(&cell_dir(d, &c.key), &tmp)?;
+            std::fs::rename(&tmp, &target)?;
+            copied += 1;
+        }
+    }
+    write_summary(&m, out)?;
+    let complete = m.cells()?.iter().all(|c| cell_complete(out, &c.key));
+    Ok((m, copied, complete))
+}

@@ -1,0 +1,553 @@
+//! Typed result files: one serde row type per file a run or a matrix writes,
+//! shared by the writers (training, the matrix) and the readers (`summary.csv`,
+//! `merge`, `report`).
+//!
+//! | file                | type                | written by                    |
+//! |---------------------|---------------------|-------------------------------|
+//! | `reward_log.csv`    | [`RewardLogRow`]    | training (one row per episode) |
+//! | `eval.csv`          | [`EvalRow`]         | a matrix cell (one row per σ)  |
+//! | `eval_episodes.csv` | [`EvalEpisodeRow`]  | a matrix cell (one row per σ × episode) |
+//! | `summary.csv`       | [`SummaryRow`]      | the matrix (one row per cell × σ) |
+//! | `timing.json`       | [`Timing`]          | training; a matrix cell adds its evaluation |
+//! | `done.json`         | [`Done`]            | a matrix cell, last, to mark it complete |
+//! | `matrix.json`       | [`crate::matrix::Matrix`] | the matrix run and `merge` |
+//! | `config.json`       | [`crate::train::RunConfig`] | training               |
+//!
+//! Floats are written as Rust's shortest round-trip representation
+//! ([`crate::io::fmt_f64`], `{:?}`), not the csv crate's own float format, so
+//! a value read back and written again gives the same bytes: `summary.csv` is
+//! rebuilt from the cells' files byte for byte. Readers match columns by name,
+//! so a column added later does not break an older reader; a damaged row is an
+//! error that names the file and line.
+
+use std::path::Path;
+
+use anyhow::{Context, bail};
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+
+use crate::io::fmt_f64;
+
+/// Per-episode training log of a run directory or matrix cell.
+pub const REWARD_LOG: &str = "reward_log.csv";
+/// Evaluation summary per σ of a matrix cell.
+pub const EVAL: &str = "eval.csv";
+/// Every evaluation episode of a matrix cell.
+pub const EVAL_EPISODES: &str = "eval_episodes.csv";
+/// One row per cell × σ of a matrix result directory.
+pub const SUMMARY: &str = "summary.csv";
+/// Wall-clock numbers of a run (never part of a deterministic file).
+pub const TIMING: &str = "timing.json";
+/// Written last into a matrix cell: its presence marks the cell complete.
+pub const DONE: &str = "done.json";
+/// The resolved configuration of a run.
+pub const CONFIG: &str = "config.json";
+/// The resolved matrix of a matrix result directory.
+pub const MATRIX_JSON: &str = "matrix.json";
+
+/// A row type of a CSV result file: its columns in file order.
+///
+/// `COLUMNS` are the serde field names in declaration order (a test checks
+/// this); they are written as the header even when there are no rows.
+pub trait CsvRow: Serialize + DeserializeOwned {
+    /// Header of the file, in column order.
+    const COLUMNS: &'static [&'static str];
+}
+
+/// Serialises an `f64` field as [`fmt_f64`] (shortest round-trip repr), the
+/// format every cpsbench CSV uses.
+fn ser_f64<S: serde::Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_str(&fmt_f64(*v))
+}
+
+/// One row of `reward_log.csv`: one training episode (deterministic: no
+/// wall-clock column).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RewardLogRow {
+    /// Episode index (0-based).
+    pub episode: usize,
+    /// Undiscounted return.
+    #[serde(rename = "return", serialize_with = "ser_f64")]
+    pub ret: f64,
+    /// Steps.
+    pub length: usize,
+    /// Loss of the update this episode belonged to.
+    #[serde(serialize_with = "ser_f64")]
+    pub loss: f64,
+    /// Gradient norm before clipping.
+    #[serde(serialize_with = "ser_f64")]
+    pub grad_norm: f64,
+    /// Learning rate used by that update.
+    #[serde(serialize_with = "ser_f64")]
+    pub lr: f64,
+    /// Cumulative environment steps so far.
+    pub env_steps: usize,
+}
+
+impl CsvRow for RewardLogRow {
+    const COLUMNS: &'static [&'static str] = &[
+        "episode",
+        "return",
+        "length",
+        "loss",
+        "grad_norm",
+        "lr",
+        "env_steps",
+    ];
+}
+
+/// One row of `eval.csv`: the M evaluation episodes of a cell at one σ.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EvalRow {
+    /// Evaluation observation-noise σ.
+    #[serde(serialize_with = "ser_f64")]
+    pub sigma: f64,
+    /// Evaluation episodes M.
+    pub episodes: usize,
+    /// Greedy (argmax) actions instead of sampled ones.
+    pub greedy: bool,
+    /// Mean return over the M episodes.
+    #[serde(serialize_with = "ser_f64")]
+    pub mean_return: f64,
+    /// Population std of the return over the M episodes.
+    #[serde(serialize_with = "ser_f64")]
+    pub std_return: f64,
+    /// Fraction of successful episodes.
+    #[serde(serialize_with = "ser_f64")]
+    pub success_rate: f64,
+    /// Mean episode length.
+    #[serde(serialize_with = "ser_f64")]
+    pub mean_length: f64,
+}
+
+impl CsvRow for EvalRow {
+    const COLUMNS: &'static [&'static str] = &[
+        "sigma",
+        "episodes",
+        "greedy",
+        "mean_return",
+        "std_return",
+        "success_rate",
+        "mean_length",
+    ];
+}
+
+/// One row of `eval_episodes.csv`: one evaluation episode.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EvalEpisodeRow {
+    /// Evaluation observation-noise σ.
+    #[serde(serialize_with = "ser_f64")]
+    pub sigma: f64,
+    /// Episode index at this σ (0-based).
+    pub episode: usize,
+    /// Undiscounted return.
+    #[serde(rename = "return", serialize_with = "ser_f64")]
+    pub ret: f64,
+    /// Steps.
+    pub length: usize,
+}
+
+impl CsvRow for EvalEpisodeRow {
+    const COLUMNS: &'static [&'static str] = &["sigma", "episode", "return", "length"];
+}
+
+/// The header `summary.csv` carries; readers check that every column is present.
+pub const SUMMARY_COLUMNS: [&str; 16] = [
+    "cell",
+    "plant",
+    "agent",
+    "seed",
+    "train_noise",
+    "sigma",
+    "episodes",
+    "greedy",
+    "mean_return",
+    "std_return",
+    "success_rate",
+    "mean_length",
+    "num_params",
+    "train_episodes",
+    "train_env_steps",
+    "train_last100_mean",
+];
+
+/// One row of `summary.csv`: one cell at one evaluation σ.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SummaryRow {
+    /// Cell key, e.g. `cartpole__mlp-64__s0__n0`.
+    pub cell: String,
+    /// Plant name.
+    pub plant: String,
+    /// Agent name (a key of `matrix.json`'s `agents`).
+    pub agent: String,
+    /// Training seed.
+    pub seed: u64,
+    /// Training-time observation noise σ.
+    #[serde(serialize_with = "ser_f64")]
+    pub train_noise: f64,
+    /// Evaluation observation noise σ.
+    #[serde(serialize_with = "ser_f64")]
+    pub sigma: f64,
+    /// Evaluation episodes M.
+    pub episodes: usize,
+    /// Greedy evaluation actions.
+    pub greedy: bool,
+    /// Mean evaluation return over the M episodes.
+    #[serde(serialize_with = "ser_f64")]
+    pub mean_return: f64,
+    /// Population std of the evaluation return over the M episodes.
+    #[serde(serialize_with = "ser_f64")]
+    pub std_return: f64,
+    /// Fraction of episodes that succeeded.
+    #[serde(serialize_with = "ser_f64")]
+    pub success_rate: f64,
+    /// Mean episode length.
+    #[serde(serialize_with = "ser_f64")]
+    pub mean_length: f64,
+    /// Trainable parameters of the policy.
+    pub num_params: usize,
+    /// Training episodes.
+    pub train_episodes: usize,
+    /// Environment steps taken in training.
+    pub train_env_steps: usize,
+    /// Mean training return over the last 100 episodes.
+    #[serde(serialize_with = "ser_f64")]
+    pub train_last100_mean: f64,
+}
+
+impl CsvRow for SummaryRow {
+    const COLUMNS: &'static [&'static str] = &SUMMARY_COLUMNS;
+}
+
+/// `timing.json`: wall-clock numbers of one run or cell.
+///
+/// Training writes the training fields; a matrix cell rewrites the file with
+/// its evaluation too. Fields are declared in alphabetical order, the order
+/// the file has always had.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Timing {
+    /// Training environment steps.
+    pub env_steps: usize,
+    /// Evaluation environment steps (matrix cells only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub eval_env_steps: Option<usize>,
+    /// Evaluation wall-clock seconds, all σ (matrix cells only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub eval_seconds: Option<f64>,
+    /// Training wall-clock seconds.
+    pub train_seconds: f64,
+    /// Training wall-clock µs per environment step.
+    pub us_per_step: f64,
+}
+
+impl Timing {
+    /// The timing of a training run of `env_steps` steps in `seconds`.
+    pub fn train(seconds: f64, env_steps: usize) -> Timing {
+        Timing {
+            env_steps,
+            eval_env_steps: None,
+            eval_seconds: None,
+            train_seconds: seconds,
+            us_per_step: seconds * 1e6 / env_steps.max(1) as f64,
+        }
+    }
+
+    /// This timing with an evaluation of `env_steps` steps in `seconds`.
+    pub fn with_eval(self, seconds: f64, env_steps: usize) -> Timing {
+        Timing {
+            eval_env_steps: Some(env_steps),
+            eval_seconds: Some(seconds),
+            ..self
+        }
+    }
+}
+
+/// `done.json`: what a finished matrix cell is. Written last, inside the
+/// cell's partial directory, before the directory is renamed into place.
+/// Fields are in alphabetical order, the order the file has always had.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Done {
+    /// Agent name.
+    pub agent: String,
+    /// Cell key.
+    pub cell: String,
+    /// Plant name.
+    pub plant: String,
+    /// Training seed label.
+    pub seed: u64,
+    /// Training observation-noise σ.
+    pub train_noise: f64,
+}
+
+/// The CSV text of `rows`, header first (also with no rows).
+pub fn csv_text<R: CsvRow>(rows: &[R]) -> String {
+    let mut w = csv::WriterBuilder::new()
+        .has_headers(false)
+        .from_writer(Vec::new());
+    // Serialising into memory cannot fail for these flat rows of numbers and
+    // strings; a failure would be a bug in a row type.
+    w.write_record(R::COLUMNS).expect("csv header");
+    for r in rows {
+        w.serialize(r).expect("csv row");
+    }
+    let bytes = w.into_inner().expect("csv buffer");
+    String::from_utf8(bytes).expect("csv is UTF-8")
+}
+
+/// Writes `rows` to `path` as CSV, atomically.
+pub fn write_csv<R: CsvRow>(path: &Path, rows: &[R]) -> anyhow::Result<()> {
+    crate::io::write_text(path, &csv_text(rows))
+}
+
+/// Reads a CSV result file. Columns are matched by name (order is free, extra
+/// columns are ignored); a missing column or a damaged row is an error that
+/// names the file, and the line for a row.
+pub fn read_csv<R: CsvRow>(path: &Path) -> anyhow::Result<Vec<R>> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    parse_csv(&text, &path.display().to_string())
+}
+
+/// Parses CSV text of a result file; `source` names it in errors.
+pub fn parse_csv<R: CsvRow>(text: &str, source: &str) -> anyhow::Result<Vec<R>> {
+    let mut rdr = csv::Reader::from_reader(text.as_bytes());
+    let header = rdr
+        .headers()
+        .with_context(|| format!("{source}: cannot read the header"))?
+        .clone();
+    let missing: Vec<&str> = R::COLUMNS
+        .iter()
+        .copied()
+        .filter(|c| !header.iter().any(|h| h == *c))
+        .collect();
+    if !missing.is_empty() {
+        bail!(
+            "{source}: missing column(s) {} (expected header: {})",
+            missing.join(", "),
+            R::COLUMNS.join(",")
+        );
+    }
+    let mut rows = Vec::new();
+    let mut line = 1;
+    for rec in rdr.deserialize::<R>() {
+        line += 1;
+        let row = rec.map_err(|e| {
+            let at = e.position().map_or(line, |p| p.line() as usize);
+            let what = match e.kind() {
+                csv::ErrorKind::Deserialize { err, .. } => match err.field() {
+                    Some(i) => format!(
+                        "column `{}`: {}",
+                        header.get(i as usize).unwrap_or("?"),
+                        err.kind()
+                    ),
+                    None => err.kind().to_string(),
+                },
+                _ => e.to_string(),
+            };
+            anyhow::anyhow!("{source}:{at}: bad row: {what}")
+        })?;
+        rows.push(row);
+    }
+    Ok(rows)
+}
+
+/// Reads a JSON result file (`timing.json`, `done.json`, `matrix.json`,
+/// `config.json`), naming the file on error.
+pub fn read_json<T: DeserializeOwned>(path: &Path) -> anyhow::Result<T> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let name = path
+        .file_name()
+        .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+    serde_json::from_str(&text).with_context(|| format!("{} is not a valid {name}", path.display()))
+}
+
+/// Writes `reward_log.csv` of a run into `dir`.
+pub fn write_reward_log(dir: &Path, rows: &[RewardLogRow]) -> anyhow::Result<()> {
+    write_csv(&dir.join(REWARD_LOG), rows)
+}
+
+/// Writes `timing.json` into `dir`.
+pub fn write_timing(dir: &Path, timing: &Timing) -> anyhow::Result<()> {
+    crate::io::write_json(&dir.join(TIMING), timing)
+}
+
+/// Writes `config.json` (any serialisable run config) into `dir`.
+pub fn write_config<C: Serialize>(dir: &Path, config: &C) -> anyhow::Result<()> {
+    crate::io::write_json(&dir.join(CONFIG), config)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The header each row type writes through serde is its `COLUMNS`.
+    fn serde_header<R: CsvRow>(row: &R) -> String {
+        let mut w = csv::Writer::from_writer(Vec::new());
+        w.serialize(row).unwrap();
+        let s = String::from_utf8(w.into_inner().unwrap()).unwrap();
+        s.lines().next().unwrap().to_string()
+    }
+
+    fn summary_row() -> SummaryRow {
+        SummaryRow {
+            cell: "cartpole__mlp-64__s0__n0".into(),
+            plant: "cartpole".into(),
+            agent: "mlp-64".into(),
+            seed: 0,
+            train_noise: 0.0,
+            sigma: 0.02,
+            episodes: 500,
+            greedy: false,
+            mean_return: 460.456,
+            std_return: 99.65231589882885,
+            success_rate: 0.81,
+            mean_length: 460.456,
+            num_params: 4610,
+            train_episodes: 400,
+            train_env_steps: 164218,
+            train_last100_mean: 479.3,
+        }
+    }
+
+    #[test]
+    fn columns_are_the_serde_field_names() {
+        let log = RewardLogRow {
+            episode: 0,
+            ret: 1.0,
+            length: 1,
+            loss: 0.0,
+            grad_norm: 0.0,
+            lr: 0.0,
+            env_steps: 1,
+        };
+        assert_eq!(serde_header(&log), RewardLogRow::COLUMNS.join(","));
+        let ev = EvalRow {
+            sigma: 0.0,
+            episodes: 1,
+            greedy: true,
+            mean_return: 1.0,
+            std_return: 0.0,
+            success_rate: 1.0,
+            mean_length: 1.0,
+        };
+        assert_eq!(serde_header(&ev), EvalRow::COLUMNS.join(","));
+        let ep = EvalEpisodeRow {
+            sigma: 0.0,
+            episode: 0,
+            ret: 1.0,
+            length: 1,
+        };
+        assert_eq!(serde_header(&ep), EvalEpisodeRow::COLUMNS.join(","));
+        assert_eq!(serde_header(&summary_row()), SUMMARY_COLUMNS.join(","));
+    }
+
+    #[test]
+    fn floats_are_written_as_shortest_repr_and_round_trip() {
+        let line = "cartpole__mlp-64__s0__n0,cartpole,mlp-64,0,0.0,0.02,500,false,460.456,99.65231589882885,0.81,460.456,4610,400,164218,479.3";
+        let text = format!("{}\n{line}\n", SUMMARY_COLUMNS.join(","));
+        assert_eq!(csv_text(&[summary_row()]), text);
+        let back: Vec<SummaryRow> = parse_csv(&text, "summary.csv").unwrap();
+        assert_eq!(csv_text(&back), text);
+        // Where the csv crate's own float format would differ.
+        let row = EvalEpisodeRow {
+            sigma: 1e15,
+            episode: 3,
+            ret: f64::NAN,
+            length: 2,
+        };
+        assert_eq!(
+            csv_text(&[row]),
+            "sigma,episode,return,length\n1000000000000000.0,3,NaN,2\n"
+        );
+    }
+
+    #[test]
+    fn reward_log_matches_the_training_writer() {
+        let rows = [
+            (0, 9.0, 9, -0.25, 1.5, 0.005, 9),
+            (1, 501.0, 500, 1e-7, 0.1 + 0.2, 0.005 * 0.993, 509),
+        ];
+        let ours: Vec<RewardLogRow> = rows
+            .iter()
+            .map(
+                |&(episode, ret, length, loss, grad_norm, lr, env_steps)| RewardLogRow {
+                    episode,
+                    ret,
+                    length,
+                    loss,
+                    grad_norm,
+                    lr,
+                    env_steps,
+                },
+            )
+            .collect();
+        let theirs: Vec<crate::train::EpisodeLog> = rows
+            .iter()
+            .map(|&(episode, ret, length, loss, grad_norm, lr, env_steps)| {
+                crate::train::EpisodeLog {
+                    episode,
+                    ret,
+                    length,
+                    loss,
+                    grad_norm,
+                    lr,
+                    env_steps,
+                }
+            })
+            .collect();
+        assert_eq!(csv_text(&ours), crate::train::reward_log_csv(&theirs));
+        assert_eq!(
+            csv_text::<RewardLogRow>(&[]),
+            crate::train::reward_log_csv(&[])
+        );
+    }
+
+    #[test]
+    fn json_files_keep_their_key_order() {
+        let t = Timing::train(2.0, 4);
+        assert_eq!(
+            serde_json::to_string(&t).unwrap(),
+            r#"{"env_steps":4,"train_seconds":2.0,"us_per_step":500000.0}"#
+        );
+        let t = t.with_eval(0.5, 10);
+        assert_eq!(
+            serde_json::to_string(&t).unwrap(),
+            r#"{"env_steps":4,"eval_env_steps":10,"eval_seconds":0.5,"train_seconds":2.0,"us_per_step":500000.0}"#
+        );
+        let d = Done {
+            agent: "mlp".into(),
+            cell: "c".into(),
+            plant: "cartpole".into(),
+            seed: 1,
+            train_noise: 0.0,
+        };
+        assert_eq!(
+            serde_json::to_string(&d).unwrap(),
+            r#"{"agent":"mlp","cell":"c","plant":"cartpole","seed":1,"train_noise":0.0}"#
+        );
+    }
+
+    #[test]
+    fn damaged_rows_name_the_file_line_and_column() {
+        let text = "sigma,episodes,greedy,mean_return,std_return,success_rate,mean_length\n\
+                    0.0,4,false,9.0,1.0,0.0,9.0\n\
+                    0.05,4,false,oops,1.0,0.0,9.0\n";
+        let e = parse_csv::<EvalRow>(text, "cells/x/eval.csv")
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("cells/x/eval.csv:3:"), "{e}");
+        assert!(e.contains("mean_return"), "{e}");
+        let e = parse_csv::<EvalRow>("sigma,episodes\n0.0,4\n", "eval.csv")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("missing column(s) greedy"), "{e}");
+        let e = parse_csv::<EvalRow>(
+            "sigma,episodes,greedy,mean_return,std_return,success_rate,mean_length\n0.0,4\n",
+            "eval.csv",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.starts_with("eval.csv:2:"), "{e}");
+    }
+}
