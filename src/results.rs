@@ -23,6 +23,7 @@
 use std::path::Path;
 
 use anyhow::{Context, bail};
+use csv::StringRecord;
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
@@ -45,13 +46,29 @@ pub const CONFIG: &str = "config.json";
 /// The resolved matrix of a matrix result directory.
 pub const MATRIX_JSON: &str = "matrix.json";
 
-/// A row type of a CSV result file: its columns in file order.
+/// A row type of a CSV result file: its columns in file order, and how a
+/// record is read back.
 ///
 /// `COLUMNS` are the serde field names in declaration order (a test checks
 /// this); they are written as the header even when there are no rows.
-pub trait CsvRow: Serialize + DeserializeOwned {
+pub trait CsvRow: Serialize + Sized {
     /// Header of the file, in column order.
     const COLUMNS: &'static [&'static str];
+    /// Reads one record, matching its columns by name against `header`.
+    fn from_record(rec: &StringRecord, header: &StringRecord) -> csv::Result<Self>;
+}
+
+/// Implements [`CsvRow`] for a flat row type: its columns, read back by serde
+/// field name.
+macro_rules! flat_csv_row {
+    ($t:ty, $columns:expr) => {
+        impl CsvRow for $t {
+            const COLUMNS: &'static [&'static str] = $columns;
+            fn from_record(rec: &StringRecord, header: &StringRecord) -> csv::Result<Self> {
+                rec.deserialize(Some(header))
+            }
+        }
+    };
 }
 
 /// Serialises an `f64` field as [`fmt_f64`] (shortest round-trip repr), the
@@ -84,17 +101,29 @@ pub struct RewardLogRow {
     pub env_steps: usize,
 }
 
-impl CsvRow for RewardLogRow {
-    const COLUMNS: &'static [&'static str] = &[
+flat_csv_row!(
+    RewardLogRow,
+    &[
         "episode",
         "return",
         "length",
         "loss",
         "grad_norm",
         "lr",
-        "env_steps",
-    ];
-}
+        "env_steps"
+    ]
+);
+
+/// The columns of `eval.csv` (also the middle columns of `summary.csv`).
+const EVAL_COLUMNS: [&str; 7] = [
+    "sigma",
+    "episodes",
+    "greedy",
+    "mean_return",
+    "std_return",
+    "success_rate",
+    "mean_length",
+];
 
 /// One row of `eval.csv`: the M evaluation episodes of a cell at one σ.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -120,17 +149,7 @@ pub struct EvalRow {
     pub mean_length: f64,
 }
 
-impl CsvRow for EvalRow {
-    const COLUMNS: &'static [&'static str] = &[
-        "sigma",
-        "episodes",
-        "greedy",
-        "mean_return",
-        "std_return",
-        "success_rate",
-        "mean_length",
-    ];
-}
+flat_csv_row!(EvalRow, &EVAL_COLUMNS);
 
 /// One row of `eval_episodes.csv`: one evaluation episode.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -147,35 +166,45 @@ pub struct EvalEpisodeRow {
     pub length: usize,
 }
 
-impl CsvRow for EvalEpisodeRow {
-    const COLUMNS: &'static [&'static str] = &["sigma", "episode", "return", "length"];
+flat_csv_row!(EvalEpisodeRow, &["sigma", "episode", "return", "length"]);
+
+/// The header `summary.csv` carries: [`SummaryCell`], [`EvalRow`] and
+/// [`TrainTotals`] columns; readers check that every column is present.
+pub const SUMMARY_COLUMNS: [&str; 16] = concat([
+    &["cell", "plant", "agent", "seed", "train_noise"],
+    &EVAL_COLUMNS,
+    &[
+        "num_params",
+        "train_episodes",
+        "train_env_steps",
+        "train_last100_mean",
+    ],
+]);
+
+/// The `N` column names of `parts`, one after another (a const fn, so that a
+/// header built from parts is still a constant).
+const fn concat<const N: usize>(parts: [&[&'static str]; 3]) -> [&'static str; N] {
+    let mut out = [""; N];
+    let (mut k, mut p) = (0, 0);
+    while p < parts.len() {
+        let mut i = 0;
+        while i < parts[p].len() {
+            out[k] = parts[p][i];
+            k += 1;
+            i += 1;
+        }
+        p += 1;
+    }
+    assert!(k == N, "SUMMARY_COLUMNS: wrong column count");
+    out
 }
 
-/// The header `summary.csv` carries; readers check that every column is present.
-pub const SUMMARY_COLUMNS: [&str; 16] = [
-    "cell",
-    "plant",
-    "agent",
-    "seed",
-    "train_noise",
-    "sigma",
-    "episodes",
-    "greedy",
-    "mean_return",
-    "std_return",
-    "success_rate",
-    "mean_length",
-    "num_params",
-    "train_episodes",
-    "train_env_steps",
-    "train_last100_mean",
-];
-
-/// One row of `summary.csv`: one cell at one evaluation σ.
+/// The columns of `summary.csv` that name its cell.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct SummaryRow {
+pub struct SummaryCell {
     /// Cell key, e.g. `cartpole__mlp-64__s0__n0`.
-    pub cell: String,
+    #[serde(rename = "cell")]
+    pub key: String,
     /// Plant name.
     pub plant: String,
     /// Agent name (a key of `matrix.json`'s `agents`).
@@ -185,25 +214,11 @@ pub struct SummaryRow {
     /// Training-time observation noise σ.
     #[serde(serialize_with = "ser_f64")]
     pub train_noise: f64,
-    /// Evaluation observation noise σ.
-    #[serde(serialize_with = "ser_f64")]
-    pub sigma: f64,
-    /// Evaluation episodes M.
-    pub episodes: usize,
-    /// Greedy evaluation actions.
-    pub greedy: bool,
-    /// Mean evaluation return over the M episodes.
-    #[serde(serialize_with = "ser_f64")]
-    pub mean_return: f64,
-    /// Population std of the evaluation return over the M episodes.
-    #[serde(serialize_with = "ser_f64")]
-    pub std_return: f64,
-    /// Fraction of episodes that succeeded.
-    #[serde(serialize_with = "ser_f64")]
-    pub success_rate: f64,
-    /// Mean episode length.
-    #[serde(serialize_with = "ser_f64")]
-    pub mean_length: f64,
+}
+
+/// The columns of `summary.csv` that total the cell's training.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainTotals {
     /// Trainable parameters of the policy.
     pub num_params: usize,
     /// Training episodes.
@@ -215,8 +230,30 @@ pub struct SummaryRow {
     pub train_last100_mean: f64,
 }
 
+/// One row of `summary.csv`: one cell at one evaluation σ — the cell, its
+/// `eval.csv` row at that σ, and its training totals, as flat columns
+/// ([`SUMMARY_COLUMNS`]).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SummaryRow {
+    /// Which cell.
+    pub cell: SummaryCell,
+    /// The evaluation at this σ.
+    pub eval: EvalRow,
+    /// The cell's training.
+    pub train: TrainTotals,
+}
+
 impl CsvRow for SummaryRow {
     const COLUMNS: &'static [&'static str] = &SUMMARY_COLUMNS;
+
+    fn from_record(rec: &StringRecord, header: &StringRecord) -> csv::Result<Self> {
+        // Each part picks its own columns by name from the same record.
+        Ok(SummaryRow {
+            cell: rec.deserialize(Some(header))?,
+            eval: rec.deserialize(Some(header))?,
+            train: rec.deserialize(Some(header))?,
+        })
+    }
 }
 
 /// `timing.json`: wall-clock numbers of one run or cell.
@@ -328,27 +365,30 @@ pub fn parse_csv<R: CsvRow>(text: &str, source: &str) -> anyhow::Result<Vec<R>> 
         );
     }
     let mut rows = Vec::new();
-    let mut line = 1;
-    for rec in rdr.deserialize::<R>() {
-        line += 1;
-        let row = rec.map_err(|e| {
-            let at = e.position().map_or(line, |p| p.line() as usize);
-            let what = match e.kind() {
-                csv::ErrorKind::Deserialize { err, .. } => match err.field() {
-                    Some(i) => format!(
-                        "column `{}`: {}",
-                        header.get(i as usize).unwrap_or("?"),
-                        err.kind()
-                    ),
-                    None => err.kind().to_string(),
-                },
-                _ => e.to_string(),
-            };
-            anyhow::anyhow!("{source}:{at}: bad row: {what}")
-        })?;
+    for rec in rdr.records() {
+        let row = rec
+            .and_then(|rec| R::from_record(&rec, &header))
+            .map_err(|e| row_error(&e, &header, source))?;
         rows.push(row);
     }
     Ok(rows)
+}
+
+/// `FILE:LINE: bad row: column `x`: why`, from a csv read or deserialise error.
+fn row_error(e: &csv::Error, header: &StringRecord, source: &str) -> anyhow::Error {
+    let line = e.position().map_or(0, |p| p.line());
+    let what = match e.kind() {
+        csv::ErrorKind::Deserialize { err, .. } => match err.field() {
+            Some(i) => format!(
+                "column `{}`: {}",
+                header.get(i as usize).unwrap_or("?"),
+                err.kind()
+            ),
+            None => err.kind().to_string(),
+        },
+        _ => e.to_string(),
+    };
+    anyhow::anyhow!("{source}:{line}: bad row: {what}")
 }
 
 /// Reads a JSON result file (`timing.json`, `done.json`, `matrix.json`,
@@ -382,7 +422,7 @@ mod tests {
     use super::*;
 
     /// The header each row type writes through serde is its `COLUMNS`.
-    fn serde_header<R: CsvRow>(row: &R) -> String {
+    fn serde_header<R: Serialize>(row: &R) -> String {
         let mut w = csv::Writer::from_writer(Vec::new());
         w.serialize(row).unwrap();
         let s = String::from_utf8(w.into_inner().unwrap()).unwrap();
@@ -391,55 +431,50 @@ mod tests {
 
     fn summary_row() -> SummaryRow {
         SummaryRow {
-            cell: "cartpole__mlp-64__s0__n0".into(),
-            plant: "cartpole".into(),
-            agent: "mlp-64".into(),
-            seed: 0,
-            train_noise: 0.0,
-            sigma: 0.02,
-            episodes: 500,
-            greedy: false,
-            mean_return: 460.456,
-            std_return: 99.65231589882885,
-            success_rate: 0.81,
-            mean_length: 460.456,
-            num_params: 4610,
-            train_episodes: 400,
-            train_env_steps: 164218,
-            train_last100_mean: 479.3,
+            cell: SummaryCell {
+                key: "cartpole__mlp-64__s0__n0".into(),
+                plant: "cartpole".into(),
+                agent: "mlp-64".into(),
+                seed: 0,
+                train_noise: 0.0,
+            },
+            eval: EvalRow {
+                sigma: 0.02,
+                episodes: 500,
+                greedy: false,
+                mean_return: 460.456,
+                std_return: 99.65231589882885,
+                success_rate: 0.81,
+                mean_length: 460.456,
+            },
+            train: TrainTotals {
+                num_params: 4610,
+                train_episodes: 400,
+                train_env_steps: 164218,
+                train_last100_mean: 479.3,
+            },
         }
+    }
+
+    /// Reads `sample` under `R::COLUMNS` and checks serde writes the same header.
+    fn check_columns<R: CsvRow>(sample: &str) {
+        let text = format!("{}\n{sample}\n", R::COLUMNS.join(","));
+        let rows: Vec<R> = parse_csv(&text, "sample").unwrap();
+        assert_eq!(serde_header(&rows[0]), R::COLUMNS.join(","));
     }
 
     #[test]
     fn columns_are_the_serde_field_names() {
-        let log = RewardLogRow {
-            episode: 0,
-            ret: 1.0,
-            length: 1,
-            loss: 0.0,
-            grad_norm: 0.0,
-            lr: 0.0,
-            env_steps: 1,
-        };
-        assert_eq!(serde_header(&log), RewardLogRow::COLUMNS.join(","));
-        let ev = EvalRow {
-            sigma: 0.0,
-            episodes: 1,
-            greedy: true,
-            mean_return: 1.0,
-            std_return: 0.0,
-            success_rate: 1.0,
-            mean_length: 1.0,
-        };
-        assert_eq!(serde_header(&ev), EvalRow::COLUMNS.join(","));
-        let ep = EvalEpisodeRow {
-            sigma: 0.0,
-            episode: 0,
-            ret: 1.0,
-            length: 1,
-        };
-        assert_eq!(serde_header(&ep), EvalEpisodeRow::COLUMNS.join(","));
-        assert_eq!(serde_header(&summary_row()), SUMMARY_COLUMNS.join(","));
+        check_columns::<RewardLogRow>("0,1.0,1,0.0,0.0,0.0,1");
+        check_columns::<EvalRow>("0.0,1,true,1.0,0.0,1.0,1.0");
+        check_columns::<EvalEpisodeRow>("0.0,0,1.0,1");
+        let row = summary_row();
+        let parts = [
+            serde_header(&row.cell),
+            serde_header(&row.eval),
+            serde_header(&row.train),
+        ];
+        assert_eq!(parts.join(","), SUMMARY_COLUMNS.join(","));
     }
 
     #[test]
@@ -462,26 +497,14 @@ mod tests {
         );
     }
 
+    /// What training writes today reads back into [`RewardLogRow`] and is
+    /// written again byte for byte.
     #[test]
     fn reward_log_matches_the_training_writer() {
         let rows = [
             (0, 9.0, 9, -0.25, 1.5, 0.005, 9),
             (1, 501.0, 500, 1e-7, 0.1 + 0.2, 0.005 * 0.993, 509),
         ];
-        let ours: Vec<RewardLogRow> = rows
-            .iter()
-            .map(
-                |&(episode, ret, length, loss, grad_norm, lr, env_steps)| RewardLogRow {
-                    episode,
-                    ret,
-                    length,
-                    loss,
-                    grad_norm,
-                    lr,
-                    env_steps,
-                },
-            )
-            .collect();
         let theirs: Vec<crate::train::EpisodeLog> = rows
             .iter()
             .map(|&(episode, ret, length, loss, grad_norm, lr, env_steps)| {
@@ -496,7 +519,11 @@ mod tests {
                 }
             })
             .collect();
-        assert_eq!(csv_text(&ours), crate::train::reward_log_csv(&theirs));
+        let text = crate::train::reward_log_csv(&theirs);
+        let ours: Vec<RewardLogRow> = parse_csv(&text, "reward_log.csv").unwrap();
+        assert_eq!(ours.len(), 2);
+        assert_eq!(ours[1].grad_norm, 0.1 + 0.2);
+        assert_eq!(csv_text(&ours), text);
         assert_eq!(
             csv_text::<RewardLogRow>(&[]),
             crate::train::reward_log_csv(&[])

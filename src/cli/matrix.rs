@@ -37,6 +37,28 @@ fn default_jobs() -> usize {
         .unwrap_or(1)
 }
 
+/// Words the library's output-directory errors (which name `RunOptions` fields) in this
+/// command's flags.
+fn flag_words(e: anyhow::Error) -> anyhow::Error {
+    use matrix::StoreError as E;
+    match e.downcast_ref::<E>() {
+        Some(E::DifferentMatrix { dir }) => anyhow::anyhow!(
+            "{} holds results of a different matrix; choose another --out (nothing was changed)",
+            dir.display()
+        ),
+        Some(E::FinishedCells { dir }) => anyhow::anyhow!(
+            "{} already holds finished cells of this matrix; pass --resume to keep them and run the rest",
+            dir.display()
+        ),
+        Some(E::CellsFailed { errors }) => anyhow::anyhow!(
+            "{} cell(s) failed (finished cells are kept; fix and rerun with --resume):\n  {}",
+            errors.len(),
+            errors.join("\n  ")
+        ),
+        None => e,
+    }
+}
+
 /// Runs a matrix file.
 pub fn run(a: MatrixArgs) -> anyhow::Result<()> {
     let m = Matrix::from_path(&a.file)?;
@@ -95,7 +117,7 @@ fn execute(
         progress: !quiet,
         source_text: text,
     };
-    let s = matrix::run(m, &opts)?;
+    let s = matrix::run(m, &opts).map_err(flag_words)?;
     println!(
         "{} cell(s) computed, {} kept from before, in {:.1} s wall ({:.1} s training + {:.1} s evaluation, summed over cells)",
         s.computed, s.skipped, s.seconds, s.train_seconds, s.eval_seconds
@@ -136,7 +158,7 @@ pub struct MergeArgs {
 
 /// Merges shard directories.
 pub fn run_merge(a: MergeArgs) -> anyhow::Result<()> {
-    let (m, copied, complete) = matrix::merge(&a.dirs, &a.out)?;
+    let (m, copied, complete) = matrix::merge(&a.dirs, &a.out).map_err(flag_words)?;
     println!(
         "merged {} director(ies) into {}: {copied} cell(s) copied",
         a.dirs.len(),

@@ -9,7 +9,7 @@ use super::Matrix;
 use super::store::{cell_complete, cell_dir};
 use crate::io::fmt_f64;
 use crate::plant::spec;
-use crate::results::{self, EvalRow, RewardLogRow, SummaryRow};
+use crate::results::{self, EvalRow, RewardLogRow, SummaryCell, SummaryRow, TrainTotals};
 use crate::train::RunConfig;
 
 /// Rebuilds `summary.csv` (one row per cell × σ, declared cell order) from the
@@ -29,24 +29,23 @@ pub fn write_summary(m: &Matrix, out: &Path) -> anyhow::Result<usize> {
         let tail = &returns[returns.len().saturating_sub(100)..];
         let last100 = tail.iter().sum::<f64>() / tail.len().max(1) as f64;
         let evals: Vec<EvalRow> = results::read_csv(&dir.join(results::EVAL))?;
-        for e in evals {
+        let train = TrainTotals {
+            num_params: cfg.num_params,
+            train_episodes: log.len(),
+            train_env_steps: log.last().map_or(0, |r| r.env_steps),
+            train_last100_mean: last100,
+        };
+        for eval in evals {
             rows.push(SummaryRow {
-                cell: c.key.clone(),
-                plant: c.plant.clone(),
-                agent: c.agent.clone(),
-                seed: c.seed,
-                train_noise: c.train_noise,
-                sigma: e.sigma,
-                episodes: e.episodes,
-                greedy: e.greedy,
-                mean_return: e.mean_return,
-                std_return: e.std_return,
-                success_rate: e.success_rate,
-                mean_length: e.mean_length,
-                num_params: cfg.num_params,
-                train_episodes: log.len(),
-                train_env_steps: log.last().map_or(0, |r| r.env_steps),
-                train_last100_mean: last100,
+                cell: SummaryCell {
+                    key: c.key.clone(),
+                    plant: c.plant.clone(),
+                    agent: c.agent.clone(),
+                    seed: c.seed,
+                    train_noise: c.train_noise,
+                },
+                eval,
+                train: train.clone(),
             });
         }
     }
@@ -60,9 +59,9 @@ pub fn text_summary(m: &Matrix, out: &Path) -> anyhow::Result<String> {
     // Keyed by σ as written, so the lookup below matches exactly what is in the file.
     let mut by: BTreeMap<(String, String, String), Vec<f64>> = BTreeMap::new();
     for r in rows {
-        by.entry((r.plant, r.agent, fmt_f64(r.sigma)))
+        by.entry((r.cell.plant, r.cell.agent, fmt_f64(r.eval.sigma)))
             .or_default()
-            .push(r.mean_return);
+            .push(r.eval.mean_return);
     }
     let mut s = String::new();
     for p in &m.plants {

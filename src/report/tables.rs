@@ -7,11 +7,13 @@
 //! evaluation protocol: sampled or greedy actions, and M.
 
 use std::fmt::Write as _;
-use std::path::Path;
 
-use super::plots::PlotStems;
-use super::stats::{self, Bootstrap, Interval, SeedSummary};
-use super::{PaperReference, PlantResults, Series, Study, fmt_sigma};
+use super::format::fmt_sigma;
+pub use super::format::{fmt_iqm, fmt_pm, fmt_thousands, sig_decimals};
+pub use super::markdown::{summary_markdown, terminal_summary};
+use super::stats::{self, Bootstrap, SeedSummary};
+use super::{PaperReference, PlantResults, Series, Study, Timing, paper_agents};
+use crate::results::EvalRow;
 
 /// Bootstrap settings of every table: 2,000 resamples, 95%, the matrix seed.
 fn bootstrap(study: &Study) -> Bootstrap {
@@ -23,7 +25,7 @@ fn bootstrap(study: &Study) -> Bootstrap {
 }
 
 /// The per-seed values of `f` over a series' cells that have a row at σ.
-fn per_seed(series: &Series, sigma: f64, f: impl Fn(&super::SummaryRow) -> f64) -> Vec<f64> {
+pub(super) fn per_seed(series: &Series, sigma: f64, f: impl Fn(&EvalRow) -> f64) -> Vec<f64> {
     series
         .cells
         .iter()
@@ -31,44 +33,12 @@ fn per_seed(series: &Series, sigma: f64, f: impl Fn(&super::SummaryRow) -> f64) 
         .collect()
 }
 
-fn summarize_one(study: &Study, values: &[f64], stream: &str) -> SeedSummary {
+pub(super) fn summarize_one(study: &Study, values: &[f64], stream: &str) -> SeedSummary {
     stats::summarize(&[values], &bootstrap(study), stream)
 }
 
-/// `498.7 ± 3.2`, or `498.7 ± –` for one seed.
-pub fn fmt_pm(mean: f64, std: Option<f64>, prec: usize) -> String {
-    match std {
-        Some(s) => format!("{mean:.prec$} ± {s:.prec$}"),
-        None => format!("{mean:.prec$} ± –"),
-    }
-}
-
-/// `499.0 [497.2, 499.8]`.
-pub fn fmt_iqm(iqm: f64, ci: Option<Interval>, prec: usize) -> String {
-    match ci {
-        Some(ci) => format!("{iqm:.prec$} [{:.prec$}, {:.prec$}]", ci.lo, ci.hi),
-        None => format!("{iqm:.prec$}"),
-    }
-}
-
-/// `4,610`.
-pub fn fmt_thousands(v: f64) -> String {
-    if !v.is_finite() {
-        return format!("{v}");
-    }
-    let s = format!("{:.0}", v.abs());
-    let mut out = String::new();
-    for (i, ch) in s.chars().enumerate() {
-        if i > 0 && (s.len() - i).is_multiple_of(3) {
-            out.push(',');
-        }
-        out.push(ch);
-    }
-    if v < 0.0 { format!("-{out}") } else { out }
-}
-
 /// The σ Table I uses: 0 if evaluated, else the smallest σ.
-fn table1_sigma(study: &Study) -> f64 {
+pub(super) fn table1_sigma(study: &Study) -> f64 {
     study
         .sigmas
         .iter()
@@ -120,7 +90,11 @@ fn protocol_line(study: &Study, plant: &PlantResults) -> String {
 }
 
 /// Table I: evaluation return at σ = 0 per agent.
-fn table1(study: &Study, plant: &PlantResults, paper: Option<&PaperReference>) -> String {
+pub(super) fn table1(
+    study: &Study,
+    plant: &PlantResults,
+    paper: Option<&PaperReference>,
+) -> String {
     let sigma = table1_sigma(study);
     let mut s = String::new();
     let _ = writeln!(
@@ -130,11 +104,7 @@ fn table1(study: &Study, plant: &PlantResults, paper: Option<&PaperReference>) -
     );
     s.push_str(&protocol_line(study, plant));
     s.push('\n');
-    let refs: Vec<_> = plant
-        .series
-        .iter()
-        .map(|se| paper.and_then(|p| p.for_series(&plant.name, se)))
-        .collect();
+    let refs = paper_agents(paper, plant);
     let mut cols: Vec<String> = [
         "Agent",
         "Architecture",
@@ -189,18 +159,18 @@ fn table1(study: &Study, plant: &PlantResults, paper: Option<&PaperReference>) -
 }
 
 /// Table II: return vs σ, rows σ, columns agents.
-fn table2(study: &Study, plant: &PlantResults, paper: Option<&PaperReference>) -> String {
+pub(super) fn table2(
+    study: &Study,
+    plant: &PlantResults,
+    paper: Option<&PaperReference>,
+) -> String {
     let mut s = String::new();
     s.push_str("### Table II — evaluation return vs observation noise σ (paper Table II)\n\n");
     s.push_str(&protocol_line(study, plant));
     s.push_str(
         "*Each agent: mean ± std across seeds of the per-seed mean return, then IQM [95% CI].*\n\n",
     );
-    let refs: Vec<_> = plant
-        .series
-        .iter()
-        .map(|se| paper.and_then(|p| p.for_series(&plant.name, se)))
-        .collect();
+    let refs = paper_agents(paper, plant);
     let mut cols = vec!["σ".to_string()];
     for (se, r) in plant.series.iter().zip(&refs) {
         cols.push(format!("`{}` mean ± std", se.label));
@@ -235,20 +205,11 @@ fn table2(study: &Study, plant: &PlantResults, paper: Option<&PaperReference>) -
     s
 }
 
-fn timing_values(se: &Series, f: impl Fn(&super::Timing) -> f64) -> Vec<f64> {
+fn timing_values(se: &Series, f: impl Fn(&Timing) -> Option<f64>) -> Vec<f64> {
     se.cells
         .iter()
-        .filter_map(|c| c.timing.as_ref().map(&f))
+        .filter_map(|c| c.timing.as_ref().and_then(&f))
         .collect()
-}
-
-/// Decimals that show `v` to 3 significant digits (at most 4 decimals):
-/// 38.7, 2.50, 0.0349. Wall-clock times span orders of magnitude.
-pub fn sig_decimals(v: f64) -> usize {
-    if !v.is_finite() || v == 0.0 {
-        return 2;
-    }
-    (2 - v.abs().log10().floor() as i64).clamp(0, 4) as usize
 }
 
 /// Wall-clock values across seeds, mean ± std to 3 significant digits; `n/a` without timing.json.
@@ -262,7 +223,11 @@ fn fmt_timing(v: &[f64]) -> String {
 }
 
 /// The efficiency table (paper Fig. 5 in numbers).
-fn efficiency(study: &Study, plant: &PlantResults, paper: Option<&PaperReference>) -> String {
+pub(super) fn efficiency(
+    study: &Study,
+    plant: &PlantResults,
+    paper: Option<&PaperReference>,
+) -> String {
     let mut s = String::new();
     s.push_str("### Efficiency — parameters, training cost (paper Fig. 5)\n\n");
     s.push_str(&protocol_line(study, plant));
@@ -271,11 +236,7 @@ fn efficiency(study: &Study, plant: &PlantResults, paper: Option<&PaperReference
          cores when the matrix runs with --jobs > 1); training steps vary with episode length, \
          so an agent that balances longer takes more steps.*\n\n",
     );
-    let refs: Vec<_> = plant
-        .series
-        .iter()
-        .map(|se| paper.and_then(|p| p.for_series(&plant.name, se)))
-        .collect();
+    let refs = paper_agents(paper, plant);
     let mut cols: Vec<String> = [
         "Agent",
         "Architecture",
@@ -307,11 +268,7 @@ fn efficiency(study: &Study, plant: &PlantResults, paper: Option<&PaperReference
             ),
             [] => "–".into(),
         };
-        let mut eps: Vec<usize> = se
-            .cells
-            .iter()
-            .filter_map(|c| c.evals.first().map(|r| r.train_episodes))
-            .collect();
+        let mut eps: Vec<usize> = se.cells.iter().map(|c| c.train_episodes).collect();
         eps.sort_unstable();
         eps.dedup();
         let eps: Vec<String> = eps.iter().map(|e| e.to_string()).collect();
@@ -321,13 +278,13 @@ fn efficiency(study: &Study, plant: &PlantResults, paper: Option<&PaperReference
             se.arch.clone(),
             params,
             eps.join(", "),
-            fmt_timing(&timing_values(se, |t| t.train_seconds)),
+            fmt_timing(&timing_values(se, |t| Some(t.train_seconds))),
             format!(
                 "{} ± {}",
                 fmt_thousands(stats::mean(&steps)),
                 stats::sample_std(&steps).map_or("–".into(), fmt_thousands)
             ),
-            fmt_timing(&timing_values(se, |t| t.us_per_step)),
+            fmt_timing(&timing_values(se, |t| Some(t.us_per_step))),
             fmt_timing(&timing_values(se, |t| t.eval_seconds)),
         ];
         if with_paper {
@@ -351,7 +308,7 @@ fn efficiency(study: &Study, plant: &PlantResults, paper: Option<&PaperReference
 /// With several plants: success rate at σ = 0 aggregated across plants (a
 /// scale-free score, so plants with different reward scales can be pooled),
 /// IQM with a bootstrap stratified by plant.
-fn aggregate(study: &Study) -> Option<String> {
+pub(super) fn aggregate(study: &Study) -> Option<String> {
     if study.plants.len() < 2 {
         return None;
     }
@@ -406,190 +363,4 @@ fn aggregate(study: &Study) -> Option<String> {
         ]));
     }
     Some(s)
-}
-
-fn list<T: ToString>(v: &[T]) -> String {
-    v.iter()
-        .map(|x| x.to_string())
-        .collect::<Vec<_>>()
-        .join(", ")
-}
-
-/// The whole `summary.md`.
-pub fn summary_markdown(
-    study: &Study,
-    paper: Option<&PaperReference>,
-    plots: &[PlotStems],
-) -> String {
-    let m = &study.meta;
-    let mut s = String::new();
-    let _ = writeln!(s, "# Benchmark report — `{}`\n", m.name);
-    let agents: Vec<String> = m
-        .agent_order
-        .iter()
-        .map(|a| {
-            let arch = super::describe_agent(m.agents.get(a));
-            if arch.is_empty() {
-                format!("`{a}`")
-            } else {
-                format!("`{a}` ({arch})")
-            }
-        })
-        .collect();
-    let _ = writeln!(s, "- Matrix `{}`, matrix seed {}", m.name, m.seed);
-    let _ = writeln!(s, "- Plants: {}", list(&m.plants));
-    let _ = writeln!(s, "- Agents: {}", agents.join(", "));
-    let _ = writeln!(s, "- Training seeds: {}", list(&m.seeds));
-    let tn: Vec<String> = m.train_noise.iter().map(|&x| fmt_sigma(x)).collect();
-    let _ = writeln!(s, "- Training observation noise σ: {}", tn.join(", "));
-    let en: Vec<String> = study.sigmas.iter().map(|&x| fmt_sigma(x)).collect();
-    let _ = writeln!(s, "- Evaluation observation noise σ: {}", en.join(", "));
-    let _ = writeln!(s, "- Evaluation: {}", study.protocol());
-    if let Some(p) = paper {
-        let map: Vec<String> = p
-            .agents
-            .iter()
-            .map(|a| match (&a.match_agent, &a.match_kind) {
-                (Some(name), _) => format!("`{name}` ↔ the paper's {}", a.label),
-                (None, Some(kind)) => format!("{kind} agents ↔ the paper's {}", a.label),
-                (None, None) => format!("the paper's {} (unmapped)", a.label),
-            })
-            .collect();
-        let _ = writeln!(
-            s,
-            "- This is the paper's study: on plant `{}` the paper's published numbers stand \
-             beside ours ({}).",
-            p.plant,
-            map.join(", ")
-        );
-    }
-    s.push_str(
-        "\n**Statistics.** *mean ± std across seeds* is the mean over training seeds of each \
-         seed's mean evaluation return, ± the sample standard deviation (n − 1) of those per-seed \
-         means. *IQM [95% CI]* is the interquartile mean over seeds (scipy.stats.trim_mean(x, \
-         0.25): with 5 seeds, the mean of the middle 3) and its 95% percentile confidence \
-         interval from 2,000 bootstrap resamples of the seeds, stratified by plant (rliable; \
-         Agarwal et al., NeurIPS 2021), seeded by the matrix seed so the report is reproducible. \
-         *all n·M episodes* pools every evaluation episode of every seed: its ± is the \
-         episode-level std, the quantity the paper's \"mean ± std over 500 episodes\" reports.\n\n",
-    );
-    for (plant, stems) in study.plants.iter().zip(plots) {
-        let _ = writeln!(s, "## Plant `{}`\n", plant.name);
-        s.push_str(&table1(study, plant, paper));
-        s.push('\n');
-        s.push_str(&table2(study, plant, paper));
-        s.push('\n');
-        s.push_str(&efficiency(study, plant, paper));
-        s.push('\n');
-        s.push_str("### Figures\n\n");
-        for (title, stem) in [
-            (
-                "Fig. 2 — learning curves: raw return and MA(10), mean across seeds, band ± 1 std (clipped to the seeds’ range)",
-                &stems.learning_curves,
-            ),
-            (
-                "Fig. 3 — last 100 training episodes, MA(10)",
-                &stems.last100,
-            ),
-            (
-                "Fig. 4 — evaluation return vs observation noise σ",
-                &stems.noise_robustness,
-            ),
-            (
-                "Fig. 5 — trainable parameters and training time",
-                &stems.efficiency,
-            ),
-        ] {
-            let _ = writeln!(s, "![{title}]({stem}.png)\n");
-            let _ = writeln!(s, "*{title}* ([SVG]({stem}.svg))\n");
-        }
-    }
-    if let Some(a) = aggregate(study) {
-        s.push_str(&a);
-    }
-    s
-}
-
-/// A few lines for the terminal: σ = 0 return per agent per plant.
-pub fn terminal_summary(
-    study: &Study,
-    paper: Option<&PaperReference>,
-    out: &Path,
-    files: usize,
-) -> String {
-    let sigma = table1_sigma(study);
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        "report: {} ({files} files: summary.md and plots)",
-        out.display()
-    );
-    let width = study
-        .plants
-        .iter()
-        .flat_map(|p| &p.series)
-        .map(|se| se.label.chars().count())
-        .max()
-        .unwrap_or(0);
-    for plant in &study.plants {
-        let _ = writeln!(
-            s,
-            "{}, return at σ = {} ({}):",
-            plant.name,
-            fmt_sigma(sigma),
-            study.protocol_short()
-        );
-        for se in &plant.series {
-            let key = format!("table1/{}/{}/{}", plant.name, se.label, fmt_sigma(sigma));
-            let sm = summarize_one(study, &per_seed(se, sigma, |r| r.mean_return), &key);
-            let mut line = format!(
-                "  {:<width$}  {:>16}  IQM {:<26} ({} seeds)",
-                se.label,
-                fmt_pm(sm.mean, sm.std, 1),
-                fmt_iqm(sm.iqm, sm.iqm_ci, 1),
-                sm.n
-            );
-            if let Some(a) = paper.and_then(|p| p.for_series(&plant.name, se)) {
-                let _ = write!(
-                    line,
-                    "  paper {}: {}",
-                    a.label,
-                    fmt_pm(a.table1.mean, Some(a.table1.std), 1)
-                );
-            }
-            s.push_str(line.trim_end());
-            s.push('\n');
-        }
-    }
-    s
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn number_formats() {
-        assert_eq!(fmt_pm(498.66, Some(3.21), 1), "498.7 ± 3.2");
-        assert_eq!(fmt_pm(14.6, None, 1), "14.6 ± –");
-        assert_eq!(
-            fmt_iqm(
-                499.0,
-                Some(Interval {
-                    lo: 497.25,
-                    hi: 499.8
-                }),
-                1
-            ),
-            "499.0 [497.2, 499.8]"
-        );
-        assert_eq!(sig_decimals(38.7), 1);
-        assert_eq!(sig_decimals(2.5), 2);
-        assert_eq!(sig_decimals(0.0349), 4);
-        assert_eq!(sig_decimals(123.4), 0);
-        assert_eq!(fmt_thousands(4610.0), "4,610");
-        assert_eq!(fmt_thousands(36.0), "36");
-        assert_eq!(fmt_thousands(1234567.0), "1,234,567");
-        assert_eq!(fmt_thousands(-1000.0), "-1,000");
-    }
 }

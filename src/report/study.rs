@@ -1,0 +1,308 @@
+//! A matrix result directory loaded for the report: per plant → per agent
+//! (and training σ) → per seed, from `matrix.json`, `summary.csv` and each
+//! cell's `reward_log.csv` and `timing.json`.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use anyhow::bail;
+
+use super::fmt_sigma;
+use crate::matrix::Matrix;
+use crate::results::{self, EvalRow, RewardLogRow, SummaryRow, Timing};
+
+/// One trained cell: a seed of a series.
+#[derive(Debug, Clone)]
+pub struct Cell {
+    /// Cell key.
+    pub key: String,
+    /// Training seed.
+    pub seed: u64,
+    /// Trainable parameters.
+    pub num_params: usize,
+    /// Training episodes.
+    pub train_episodes: usize,
+    /// Environment steps in training.
+    pub train_env_steps: usize,
+    /// Evaluation rows, sorted by σ.
+    pub evals: Vec<EvalRow>,
+    /// Per-episode training return from `reward_log.csv`.
+    pub train_returns: Vec<f64>,
+    /// Wall clock, if `timing.json` was there.
+    pub timing: Option<Timing>,
+}
+
+impl Cell {
+    /// The evaluation row at σ (within 1e-9), if any.
+    pub fn at_sigma(&self, sigma: f64) -> Option<&EvalRow> {
+        self.evals.iter().find(|r| (r.sigma - sigma).abs() < 1e-9)
+    }
+}
+
+/// One agent (at one training-noise level) on one plant, over its seeds.
+#[derive(Debug, Clone)]
+pub struct Series {
+    /// Label in tables and legends: the agent name, plus the training noise
+    /// when the matrix has several levels.
+    pub label: String,
+    /// Agent name.
+    pub agent: String,
+    /// `classical`, `quantum`, or `?` when matrix.json does not say.
+    pub kind: String,
+    /// A short description of the agent's architecture (e.g. `MLP 2×64`).
+    pub arch: String,
+    /// Training-time observation noise.
+    pub train_noise: f64,
+    /// One per seed, sorted by seed.
+    pub cells: Vec<Cell>,
+}
+
+/// All series of one plant.
+#[derive(Debug, Clone)]
+pub struct PlantResults {
+    /// Plant name, as in summary.csv.
+    pub name: String,
+    /// Series in the matrix's agent order, then training-noise order.
+    pub series: Vec<Series>,
+}
+
+/// A loaded matrix result directory.
+#[derive(Debug, Clone)]
+pub struct Study {
+    /// The result directory.
+    pub dir: PathBuf,
+    /// `matrix.json`.
+    pub meta: Matrix,
+    /// Evaluation σ levels present in summary.csv, ascending.
+    pub sigmas: Vec<f64>,
+    /// Per plant, in the matrix's plant order.
+    pub plants: Vec<PlantResults>,
+}
+
+impl Study {
+    /// Loads `dir/matrix.json`, `dir/summary.csv` and every cell's
+    /// `reward_log.csv` (and `timing.json`, if present).
+    pub fn load(dir: &Path) -> anyhow::Result<Study> {
+        if !dir.is_dir() {
+            bail!("matrix result directory {} does not exist", dir.display());
+        }
+        let meta = Matrix::read_json(&dir.join(results::MATRIX_JSON))?;
+        let rows = read_summary(&dir.join(results::SUMMARY))?;
+
+        let multi_noise = {
+            let mut n: Vec<f64> = rows.iter().map(|r| r.cell.train_noise).collect();
+            n.sort_by(f64::total_cmp);
+            n.dedup();
+            n.len() > 1
+        };
+        let mut sigmas: Vec<f64> = rows.iter().map(|r| r.eval.sigma).collect();
+        sigmas.sort_by(f64::total_cmp);
+        sigmas.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
+
+        // Group rows by cell, keeping the first-seen order for stability.
+        let mut by_cell: BTreeMap<String, Vec<SummaryRow>> = BTreeMap::new();
+        for r in rows {
+            by_cell.entry(r.cell.key.clone()).or_default().push(r);
+        }
+        let mut plant_order = meta.plants.clone();
+        let mut agent_order = meta.agent_order.clone();
+        let mut noise_order = meta.train_noise.clone();
+        for rs in by_cell.values() {
+            let r = &rs[0].cell;
+            if !plant_order.contains(&r.plant) {
+                plant_order.push(r.plant.clone());
+            }
+            if !agent_order.contains(&r.agent) {
+                agent_order.push(r.agent.clone());
+            }
+            if !noise_order
+                .iter()
+                .any(|n| (n - r.train_noise).abs() < 1e-12)
+            {
+                noise_order.push(r.train_noise);
+            }
+        }
+
+        let mut plants = Vec::new();
+        for plant in &plant_order {
+            let mut series = Vec::new();
+            for agent in &agent_order {
+                for &noise in &noise_order {
+                    let mut cells = Vec::new();
+                    for (key, rs) in &by_cell {
+                        let r = &rs[0].cell;
+                        if &r.plant == plant
+                            && &r.agent == agent
+                            && (r.train_noise - noise).abs() < 1e-12
+                        {
+                            cells.push(load_cell(dir, key, rs.clone())?);
+                        }
+                    }
+                    if cells.is_empty() {
+                        continue;
+                    }
+                    cells.sort_by_key(|c| c.seed);
+                    let cfg = agent_config(&meta, agent);
+                    let cfg = cfg.as_ref();
+                    let label = if multi_noise {
+                        format!("{agent} (train σ={})", fmt_sigma(noise))
+                    } else {
+                        agent.clone()
+                    };
+                    series.push(Series {
+                        label,
+                        agent: agent.clone(),
+                        kind: agent_kind(cfg),
+                        arch: describe_agent(cfg),
+                        train_noise: noise,
+                        cells,
+                    });
+                }
+            }
+            if !series.is_empty() {
+                plants.push(PlantResults {
+                    name: plant.clone(),
+                    series,
+                });
+            }
+        }
+        Ok(Study {
+            dir: dir.to_path_buf(),
+            meta,
+            sigmas,
+            plants,
+        })
+    }
+
+    /// `true` if every evaluation row used greedy actions, `false` if every
+    /// one sampled, `None` if they are mixed.
+    pub fn greedy(&self) -> Option<bool> {
+        let mut it = self.rows().map(|r| r.greedy);
+        let first = it.next().unwrap_or(self.meta.greedy);
+        it.all(|g| g == first).then_some(first)
+    }
+
+    /// The evaluation episodes M, if every row has the same.
+    pub fn eval_episodes(&self) -> Option<usize> {
+        let mut it = self.rows().map(|r| r.episodes);
+        let first = it.next().unwrap_or(self.meta.eval_episodes);
+        it.all(|m| m == first).then_some(first)
+    }
+
+    /// "sampled actions, M = 500": the protocol in a few words, for plots and the terminal.
+    pub fn protocol_short(&self) -> String {
+        let actions = match self.greedy() {
+            Some(true) => "greedy actions",
+            Some(false) => "sampled actions",
+            None => "mixed greedy/sampled actions",
+        };
+        match self.eval_episodes() {
+            Some(m) => format!("{actions}, M = {m}"),
+            None => format!("{actions}, M varies"),
+        }
+    }
+
+    fn rows(&self) -> impl Iterator<Item = &EvalRow> {
+        self.plants
+            .iter()
+            .flat_map(|p| &p.series)
+            .flat_map(|s| &s.cells)
+            .flat_map(|c| &c.evals)
+    }
+
+    /// "sampled actions (a ~ π), M = 500 episodes per seed and σ": the
+    /// evaluation protocol line every table carries.
+    pub fn protocol(&self) -> String {
+        let actions = match self.greedy() {
+            Some(true) => "**greedy** actions (argmax π)",
+            Some(false) => "**sampled** actions (a ~ π(·|s))",
+            None => "**mixed** greedy/sampled actions (see summary.csv)",
+        };
+        let m = match self.eval_episodes() {
+            Some(m) => format!("M = {m} episodes"),
+            None => "M varies (see summary.csv) episodes".into(),
+        };
+        format!("{actions}, {m} per seed and σ")
+    }
+}
+
+/// Reads `summary.csv`; a matrix that has not run yet has no rows, which is an error here.
+fn read_summary(path: &Path) -> anyhow::Result<Vec<SummaryRow>> {
+    let rows: Vec<SummaryRow> = results::read_csv(path)?;
+    if rows.is_empty() {
+        bail!("{}: no result rows (has the matrix run?)", path.display());
+    }
+    Ok(rows)
+}
+
+fn load_cell(dir: &Path, key: &str, mut rows: Vec<SummaryRow>) -> anyhow::Result<Cell> {
+    rows.sort_by(|a, b| a.eval.sigma.total_cmp(&b.eval.sigma));
+    let cdir = dir.join("cells").join(key);
+    let log: Vec<RewardLogRow> = results::read_csv(&cdir.join(results::REWARD_LOG))?;
+    let train_returns = log.iter().map(|r| r.ret).collect();
+    let timing_path = cdir.join(results::TIMING);
+    let timing = if timing_path.exists() {
+        Some(results::read_json::<Timing>(&timing_path)?)
+    } else {
+        None
+    };
+    // The cell's columns repeat on every σ row; the lowest σ's row speaks for them.
+    let (seed, train) = (rows[0].cell.seed, rows[0].train.clone());
+    Ok(Cell {
+        key: key.to_string(),
+        seed,
+        num_params: train.num_params,
+        train_episodes: train.train_episodes,
+        train_env_steps: train.train_env_steps,
+        train_returns,
+        timing,
+        evals: rows.into_iter().map(|r| r.eval).collect(),
+    })
+}
+
+/// An agent's options as their `config.json` names and values: the report
+/// describes agents by the file schema, not by how the Rust types spell them.
+pub(super) fn agent_config(m: &Matrix, agent: &str) -> Option<serde_json::Value> {
+    m.agents
+        .get(agent)
+        .and_then(|c| serde_json::to_value(c).ok())
+}
+
+fn agent_kind(cfg: Option<&serde_json::Value>) -> String {
+    cfg.and_then(|c| c.get("agent"))
+        .and_then(|a| a.as_str())
+        .unwrap_or("?")
+        .to_string()
+}
+
+/// `MLP 2×64` / `VQC L=3, z0, re-upload, input scaling`, from the agent's config.
+pub(super) fn describe_agent(cfg: Option<&serde_json::Value>) -> String {
+    let Some(c) = cfg else {
+        return String::new();
+    };
+    let u = |k: &str| c.get(k).and_then(|v| v.as_u64());
+    let b = |k: &str| c.get(k).and_then(|v| v.as_bool()).unwrap_or(false);
+    match c.get("agent").and_then(|a| a.as_str()) {
+        Some("classical") => match u("hidden") {
+            Some(h) => format!("MLP 2×{h}"),
+            None => "MLP".into(),
+        },
+        Some("quantum") => {
+            let mut parts = vec![match u("layers") {
+                Some(l) => format!("VQC L={l}"),
+                None => "VQC".into(),
+            }];
+            if let Some(r) = c.get("readout").and_then(|v| v.as_str()) {
+                parts.push(r.to_string());
+            }
+            if b("reupload") {
+                parts.push("re-upload".into());
+            }
+            if b("input_scaling") {
+                parts.push("input scaling".into());
+            }
+            parts.join(", ")
+        }
+        _ => String::new(),
+    }
+}
