@@ -4,7 +4,7 @@
 //!
 //! | file                | type                | written by                    |
 //! |---------------------|---------------------|-------------------------------|
-//! | `reward_log.csv`    | [`RewardLogRow`]    | training (one row per episode) |
+//! | `reward_log.csv`    | [`RewardLogRow`] ([`RewardLogReturn`]: its `return` column) | training (one row per episode) |
 //! | `eval.csv`          | [`EvalRow`]         | a matrix cell (one row per σ)  |
 //! | `eval_episodes.csv` | [`EvalEpisodeRow`]  | a matrix cell (one row per σ × episode) |
 //! | `summary.csv`       | [`SummaryRow`]      | the matrix (one row per cell × σ) |
@@ -113,6 +113,17 @@ flat_csv_row!(
         "env_steps"
     ]
 );
+
+/// The `return` column of `reward_log.csv` alone: what the report reads, so a
+/// log whose other columns differ (older or newer writers) still reports.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RewardLogReturn {
+    /// Undiscounted return of the episode.
+    #[serde(rename = "return", serialize_with = "ser_f64")]
+    pub ret: f64,
+}
+
+flat_csv_row!(RewardLogReturn, &["return"]);
 
 /// The columns of `eval.csv` (also the middle columns of `summary.csv`).
 const EVAL_COLUMNS: [&str; 7] = [

@@ -309,3 +309,56 @@ fn bad_matrix_files_get_clear_errors() {
     assert_ne!(o.status.code(), Some(0));
     assert!(stderr(&o).contains("0 ≤ i < n"), "{}", stderr(&o));
 }
+
+/// The typed result files of a run, through the library: `matrix.json` reads
+/// back as the `Matrix` that ran; `summary.csv` is rebuilt from the cells byte
+/// for byte; a damaged cell file is an error naming the file and line.
+#[test]
+fn result_files_read_back_and_damage_is_named() {
+    use cpsbench::matrix::{self, Matrix};
+    use cpsbench::results::{self, EvalRow, RewardLogRow, SummaryRow, Timing};
+
+    let d = tmpdir();
+    let out = d.path().join("run");
+    run_matrix("tests/matrices/small.toml", &out, &["--jobs", "2"]);
+    let m = Matrix::from_path(&manifest("tests/matrices/small.toml")).unwrap();
+    assert_eq!(Matrix::read_json(&out.join("matrix.json")).unwrap(), m);
+
+    let summary = std::fs::read(out.join("summary.csv")).unwrap();
+    assert_eq!(matrix::write_summary(&m, &out).unwrap(), 6);
+    assert_eq!(std::fs::read(out.join("summary.csv")).unwrap(), summary);
+    let rows: Vec<SummaryRow> = results::read_csv(&out.join("summary.csv")).unwrap();
+    assert_eq!(rows.len(), 12);
+
+    let cell = out.join("cells/cartpole__mlp-8__s0__n0");
+    let log: Vec<RewardLogRow> = results::read_csv(&cell.join("reward_log.csv")).unwrap();
+    assert_eq!(log.len(), 15);
+    let t: Timing = results::read_json(&cell.join("timing.json")).unwrap();
+    assert_eq!(t.env_steps, log.last().unwrap().env_steps);
+    assert!(t.eval_seconds.is_some() && t.eval_env_steps.is_some());
+    let evals: Vec<EvalRow> = results::read_csv(&cell.join("eval.csv")).unwrap();
+    assert_eq!(evals.len(), 2);
+    assert_eq!(rows[1].eval, evals[1]);
+
+    // A damaged eval.csv: the rebuild fails naming file, line and column.
+    let eval_csv = std::fs::read_to_string(cell.join("eval.csv")).unwrap();
+    let mut lines: Vec<String> = eval_csv.lines().map(String::from).collect();
+    lines[2] = lines[2].replacen(",false,", ",maybe,", 1);
+    std::fs::write(cell.join("eval.csv"), lines.join("\n") + "\n").unwrap();
+    let e = format!("{:#}", matrix::write_summary(&m, &out).unwrap_err());
+    assert!(
+        e.contains("cartpole__mlp-8__s0__n0/eval.csv:3") && e.contains("`greedy`"),
+        "{e}"
+    );
+    // The same through `merge`, as a user sees it.
+    let o = cpsbench(&[
+        "merge",
+        out.to_str().unwrap(),
+        "--out",
+        d.path().join("merged").to_str().unwrap(),
+        "--no-report",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("eval.csv:3"), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
+}

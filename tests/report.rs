@@ -353,6 +353,33 @@ fn other_bad_inputs_name_the_file() {
 }
 
 #[test]
+fn damaged_rows_name_the_file_and_line() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    synthetic_dir(dir, &paper_opts());
+    let csv = std::fs::read_to_string(dir.join("summary.csv")).unwrap();
+    let mut lines: Vec<&str> = csv.lines().collect();
+    let bad = lines[3].replacen(",false,", ",false,n/a-", 1);
+    lines[3] = &bad;
+    std::fs::write(dir.join("summary.csv"), lines.join("\n") + "\n").unwrap();
+    let err = format!("{:#}", write_report(dir).unwrap_err());
+    assert!(
+        err.contains("summary.csv:4") && err.contains("`mean_return`"),
+        "{err}"
+    );
+
+    synthetic_dir(dir, &paper_opts());
+    let log = dir.join("cells/cartpole__mlp-64__s2__n0/reward_log.csv");
+    let text = std::fs::read_to_string(&log).unwrap();
+    std::fs::write(&log, text.replacen("\n1,", "\n1,oops", 1)).unwrap();
+    let err = format!("{:#}", write_report(dir).unwrap_err());
+    assert!(
+        err.contains("cartpole__mlp-64__s2__n0/reward_log.csv:3") && err.contains("`return`"),
+        "{err}"
+    );
+}
+
+#[test]
 fn missing_timing_is_not_fatal() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path();

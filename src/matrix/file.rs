@@ -1,5 +1,5 @@
 //! The matrix file: its TOML schema, parsing and validation, and the resolved
-//! [`Matrix`] that is written as `matrix.json` and read back by `--resume`,
+//! [`Matrix`] that is written as `matrix.json` and read back by a resumed run,
 //! `merge` and `report`.
 
 use std::collections::BTreeMap;
@@ -70,7 +70,7 @@ struct MatrixFile {
 
 /// A resolved matrix: every agent's full TrainConfig, ready to run.
 ///
-/// This is also the schema of `matrix.json`: the run writes it, and `--resume`,
+/// This is also the schema of `matrix.json`: the run writes it, and a resumed run,
 /// `merge` and `report` read it back with this same type.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct Matrix {

@@ -17,6 +17,11 @@
 //! binary) stand beside ours. The report is a pure function of the result
 //! files: the bootstrap is seeded by the matrix seed, so rerunning it gives
 //! byte-identical Markdown.
+//!
+//! The modules, in the order the data flows: `study.rs` loads the directory
+//! (through the typed rows of [`crate::results`]), [`stats`] summarises seeds,
+//! [`tables`] and `markdown.rs` write `summary.md`, [`plots`] draws one file per
+//! figure, `paper.rs` holds the paper's numbers and `format.rs` the number formats.
 
 mod format;
 mod markdown;
@@ -28,6 +33,7 @@ pub mod tables;
 
 use std::path::{Path, PathBuf};
 
+/// `DIR/matrix.json`, as the report reads it: the very type the matrix run writes.
 pub use crate::matrix::Matrix as MatrixMeta;
 pub use crate::results::{SUMMARY_COLUMNS, SummaryRow, Timing};
 pub use format::fmt_sigma;
@@ -41,7 +47,7 @@ pub struct ReportSummary {
     pub report_dir: PathBuf,
     /// Every file written: `summary.md` first, then the plots (PNG and SVG).
     pub files: Vec<PathBuf>,
-    /// A few lines per plant: σ = 0 return per agent (mean ± std, IQM [CI]).
+    /// A few lines per plant: σ = 0 return per agent (mean ± std, IQM with its 95% CI).
     pub text: String,
 }
 

@@ -9,7 +9,7 @@ use anyhow::bail;
 
 use super::fmt_sigma;
 use crate::matrix::Matrix;
-use crate::results::{self, EvalRow, RewardLogRow, SummaryRow, Timing};
+use crate::results::{self, EvalRow, RewardLogReturn, SummaryRow, Timing};
 
 /// One trained cell: a seed of a series.
 #[derive(Debug, Clone)]
@@ -238,7 +238,7 @@ fn read_summary(path: &Path) -> anyhow::Result<Vec<SummaryRow>> {
 fn load_cell(dir: &Path, key: &str, mut rows: Vec<SummaryRow>) -> anyhow::Result<Cell> {
     rows.sort_by(|a, b| a.eval.sigma.total_cmp(&b.eval.sigma));
     let cdir = dir.join("cells").join(key);
-    let log: Vec<RewardLogRow> = results::read_csv(&cdir.join(results::REWARD_LOG))?;
+    let log: Vec<RewardLogReturn> = results::read_csv(&cdir.join(results::REWARD_LOG))?;
     let train_returns = log.iter().map(|r| r.ret).collect();
     let timing_path = cdir.join(results::TIMING);
     let timing = if timing_path.exists() {
