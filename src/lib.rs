@@ -43,5 +43,6 @@ pub mod plant;
 pub mod policy;
 pub mod record;
 pub mod report;
+pub mod results;
 pub mod rng;
 pub mod train;

@@ -8,23 +8,11 @@ use serde::{Deserialize, Serialize};
 
 use super::{EpisodeLog, TrainConfig, TrainOutcome};
 use crate::noise::NoiseConfig;
+use crate::results;
 
 /// `reward_log.csv` text (deterministic: no wall-clock column).
 pub fn reward_log_csv(log: &[EpisodeLog]) -> String {
-    let mut s = String::from("episode,return,length,loss,grad_norm,lr,env_steps\n");
-    for r in log {
-        s.push_str(&format!(
-            "{},{},{},{},{},{},{}\n",
-            r.episode,
-            crate::io::fmt_f64(r.ret),
-            r.length,
-            crate::io::fmt_f64(r.loss),
-            crate::io::fmt_f64(r.grad_norm),
-            crate::io::fmt_f64(r.lr),
-            r.env_steps
-        ));
-    }
-    s
+    results::csv_text(log)
 }
 
 /// Where `cpsbench train` writes: `<out>/<exp>/`.
@@ -56,20 +44,16 @@ pub struct RunConfig {
 
 /// Writes config.json, reward_log.csv, timing.json and the policy into `dir`.
 pub fn save_run(dir: &Path, rc: &RunConfig, outcome: &TrainOutcome) -> anyhow::Result<()> {
-    crate::io::write_json(&dir.join("config.json"), rc)?;
-    crate::io::write_text(&dir.join("reward_log.csv"), &reward_log_csv(&outcome.log))?;
+    results::write_config(dir, rc)?;
+    results::write_reward_log(dir, &outcome.log)?;
     let mut meta = BTreeMap::new();
     meta.insert("plant".into(), rc.train.plant.clone());
     meta.insert("train_config".into(), serde_json::to_string(&rc.train)?);
     let name = format!("policy_{}.safetensors", outcome.policy.kind());
     crate::policy::store::save(outcome.policy.as_ref(), &dir.join(name), &meta)?;
-    crate::io::write_json(
-        &dir.join("timing.json"),
-        &serde_json::json!({
-            "train_seconds": outcome.seconds,
-            "env_steps": outcome.env_steps,
-            "us_per_step": outcome.seconds * 1e6 / outcome.env_steps.max(1) as f64,
-        }),
+    results::write_timing(
+        dir,
+        &results::Timing::train(outcome.seconds, outcome.env_steps),
     )?;
     Ok(())
 }

@@ -29,8 +29,6 @@ pub use files::{RunConfig, reward_log_csv, run_dir, save_run};
 use std::sync::Arc;
 use std::time::Instant;
 
-use serde::Serialize;
-
 use crate::episode::{self, Actor, Episode, Start, StepView};
 use crate::noise::NoiseConfig;
 use crate::plant::{Env, PlantSpec};
@@ -69,25 +67,9 @@ impl Adam {
     }
 }
 
-/// One row of `reward_log.csv`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct EpisodeLog {
-    /// Episode index (0-based).
-    pub episode: usize,
-    /// Undiscounted return.
-    #[serde(rename = "return")]
-    pub ret: f64,
-    /// Steps.
-    pub length: usize,
-    /// Loss of the update this episode belonged to.
-    pub loss: f64,
-    /// Gradient norm before clipping.
-    pub grad_norm: f64,
-    /// Learning rate used by that update.
-    pub lr: f64,
-    /// Cumulative environment steps so far.
-    pub env_steps: usize,
-}
+/// One row of `reward_log.csv`: episode, return, length, the loss, gradient
+/// norm and learning rate of its update, and the cumulative env steps.
+pub use crate::results::RewardLogRow as EpisodeLog;
 
 /// What a training run produced.
 pub struct TrainOutcome {

@@ -1,0 +1,189 @@
+//! The report's figures, each as PNG and SVG, drawn with `plotters`:
+//!
+//! | file stem          | paper  | what                                                         |
+//! |--------------------|--------|--------------------------------------------------------------|
+//! | `learning_curves`  | Fig. 2 | raw per-episode training return (thin) and MA(10) (bold), mean across seeds, ±1 std band |
+//! | `last100`          | Fig. 3 | the last 100 training episodes, MA(10), ±1 std band          |
+//! | `noise_robustness` | Fig. 4 | evaluation return vs σ, error bars ±1 std across seeds       |
+//! | `efficiency`       | Fig. 5 | bars: trainable parameters (log scale) and training time     |
+//!
+//! With several plants every stem gets a `_<plant>` suffix. Text is drawn with
+//! DejaVu Sans embedded in the binary (`assets/fonts/`), so PNGs render the
+//! same on a machine without any system font.
+
+//!
+//! One file per figure (`learning_curves.rs` draws Figs. 2 and 3,
+//! `noise_robustness.rs`, `efficiency.rs`); `style.rs` holds what they share
+//! (font, palette, legend, axes, number formats).
+
+mod efficiency;
+mod learning_curves;
+mod noise_robustness;
+mod style;
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use super::{PaperReference, PlantResults, Study};
+use learning_curves::Curve;
+use style::{SIZE, pe};
+
+/// File stems (no extension) of one plant's four figures.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PlotStems {
+    /// Fig. 2.
+    pub learning_curves: String,
+    /// Fig. 3.
+    pub last100: String,
+    /// Fig. 4.
+    pub noise_robustness: String,
+    /// Fig. 5.
+    pub efficiency: String,
+}
+
+/// The stems of every plant's figures: `learning_curves`, … for a one-plant
+/// study, `learning_curves_<plant>`, … with several plants.
+pub fn plot_file_stems(study: &Study) -> Vec<PlotStems> {
+    let multi = study.plants.len() > 1;
+    study
+        .plants
+        .iter()
+        .map(|p| {
+            let suffix = if multi {
+                format!("_{}", file_safe(&p.name))
+            } else {
+                String::new()
+            };
+            PlotStems {
+                learning_curves: format!("learning_curves{suffix}"),
+                last100: format!("last100{suffix}"),
+                noise_robustness: format!("noise_robustness{suffix}"),
+                efficiency: format!("efficiency{suffix}"),
+            }
+        })
+        .collect()
+}
+
+/// A plant name (possibly a path to a .toml) as a file-name fragment.
+fn file_safe(name: &str) -> String {
+    let stem = Path::new(name)
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| name.to_string());
+    stem.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
+}
+
+/// Writes one plant's four figures (PNG and SVG) into `out`; returns the paths.
+pub fn write_plots(
+    study: &Study,
+    plant: &PlantResults,
+    paper: Option<&PaperReference>,
+    out: &Path,
+    stems: &PlotStems,
+) -> anyhow::Result<Vec<PathBuf>> {
+    style::ensure_font()?;
+    let curves = learning_curves::training_curves(plant);
+    let ctx = Ctx {
+        study,
+        plant,
+        paper,
+        curves: &curves,
+    };
+    let mut files = Vec::new();
+    files.extend(render(
+        &ctx,
+        Figure::LearningCurves,
+        out,
+        &stems.learning_curves,
+    )?);
+    files.extend(render(&ctx, Figure::Last100, out, &stems.last100)?);
+    files.extend(render(
+        &ctx,
+        Figure::NoiseRobustness,
+        out,
+        &stems.noise_robustness,
+    )?);
+    files.extend(render(&ctx, Figure::Efficiency, out, &stems.efficiency)?);
+    Ok(files)
+}
+
+#[derive(Clone, Copy)]
+enum Figure {
+    LearningCurves,
+    Last100,
+    NoiseRobustness,
+    Efficiency,
+}
+
+/// What every figure of one plant draws from.
+struct Ctx<'a> {
+    study: &'a Study,
+    plant: &'a PlantResults,
+    paper: Option<&'a PaperReference>,
+    curves: &'a [Curve],
+}
+
+impl Ctx<'_> {
+    fn draw<DB: DrawingBackend>(
+        &self,
+        fig: Figure,
+        root: &DrawingArea<DB, Shift>,
+    ) -> anyhow::Result<()> {
+        root.fill(&WHITE).map_err(pe)?;
+        match fig {
+            Figure::LearningCurves => learning_curves::draw(self, root, false),
+            Figure::Last100 => learning_curves::draw(self, root, true),
+            Figure::NoiseRobustness => noise_robustness::draw(self, root),
+            Figure::Efficiency => efficiency::draw(self, root),
+        }
+    }
+}
+
+/// Draws `fig` to `out/stem.png` and `out/stem.svg`, each written atomically.
+fn render(ctx: &Ctx, fig: Figure, out: &Path, stem: &str) -> anyhow::Result<[PathBuf; 2]> {
+    let png = out.join(format!("{stem}.png"));
+    // The bitmap encoder picks the format from the extension, so the temp
+    // file must end in .png too.
+    let tmp = out.join(format!(".{stem}.tmp{}.png", std::process::id()));
+    {
+        let root = BitMapBackend::new(&tmp, SIZE).into_drawing_area();
+        ctx.draw(fig, &root)?;
+        root.present()
+            .map_err(pe)
+            .with_context(|| format!("cannot write {}", png.display()))?;
+    }
+    std::fs::rename(&tmp, &png).with_context(|| format!("cannot write {}", png.display()))?;
+
+    let svg_path = out.join(format!("{stem}.svg"));
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
+        ctx.draw(fig, &root)?;
+        root.present().map_err(pe)?;
+    }
+    crate::io::write_text(&svg_path, &svg)?;
+    Ok([png, svg_path])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn file_safe_names() {
+        assert_eq!(file_safe("cartpole"), "cartpole");
+        assert_eq!(file_safe("envs/my plant.toml"), "my_plant");
+        assert_eq!(file_safe("acrobot-v1"), "acrobot-v1");
+    }
+}
