@@ -180,6 +180,11 @@ pub fn show_defaults(cmd: clap::Command) -> clap::Command {
         return cmd;
     };
     cmd.mut_subcommand("train", |mut sub| {
+        sub = sub.after_help(
+            "An option not given takes --preset's value, else the plant's [defaults.train] \
+             (`cpsbench plants NAME`), else the default shown. `--print-config` prints the \
+             resolved configuration and where each value came from.",
+        );
         for (field, value) in &defaults {
             let shown = match value {
                 serde_json::Value::Null => continue,
