@@ -410,3 +410,22 @@ impl TrainObserver for Progress {
         self.recorder.as_mut()?.episode_observer(e)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use clap::CommandFactory;
+
+    /// Every `TrainConfig` field is a flag of `cpsbench train`, so the two lists cannot drift.
+    #[test]
+    fn every_config_field_is_a_flag() {
+        let cmd = super::super::Cli::command();
+        let train = cmd.find_subcommand("train").expect("train subcommand");
+        let ids: Vec<String> = train
+            .get_arguments()
+            .map(|a| a.get_id().to_string())
+            .collect();
+        for field in cpsbench::train::resolve::field_names() {
+            assert!(ids.contains(&field), "`{field}` has no --flag");
+        }
+    }
+}
