@@ -64,7 +64,8 @@ pub enum DropoutFallback {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields, default)]
 pub struct NoiseConfig {
-    /// Process-noise std per state dimension (one value broadcasts). Rates only.
+    /// Process-noise std per state dimension. Rates only: one value broadcasts
+    /// to every rate state and leaves the positions at 0.
     pub process_noise: Option<Vec<f64>>,
     /// Measurement-noise std per observation dimension (one value broadcasts).
     pub obs_noise: Option<Vec<f64>>,
@@ -83,6 +84,11 @@ pub struct NoiseConfig {
     /// Saturation: every actuator level clamped to ±this (in addition to the file's limits).
     pub actuator_saturation: Option<f64>,
 }
+
+/// Longest sensor delay accepted without a plant at hand: the longest horizon
+/// a plant file may declare. Against a plant, the bound is its own horizon
+/// (the delay line holds that many readings).
+pub const MAX_SENSOR_DELAY: usize = crate::plant::spec::MAX_HORIZON;
 
 /// A bad [`NoiseConfig`] value, naming the config field (`sigma`,
 /// `sensor_dropout`, `obs_noise`, …). A front end that spells the field
@@ -191,6 +197,8 @@ pub struct PlantPorts {
     pub noop_action: usize,
     /// Per actuator: the file's (bias, limit).
     pub actuators: Vec<(f64, Option<f64>)>,
+    /// The plant's horizon in steps: the longest useful sensor delay (0 = unknown).
+    pub horizon: usize,
 }
 
 /// The noise and faults of one environment, ready to apply.
@@ -223,12 +231,21 @@ impl NoiseConfig {
                 ));
             }
         }
+        if self.sensor_delay > MAX_SENSOR_DELAY {
+            return Err(field_error(
+                "sensor_delay",
+                format!(
+                    "must be at most {MAX_SENSOR_DELAY} steps (the longest plant horizon), got {}",
+                    self.sensor_delay
+                ),
+            ));
+        }
         if let Some(s) = self.actuator_saturation
-            && (s.is_nan() || s <= 0.0)
+            && (!s.is_finite() || s <= 0.0)
         {
             return Err(field_error(
                 "actuator_saturation",
-                format!("must be positive, got {s}"),
+                format!("must be a positive finite number, got {s}"),
             ));
         }
         Ok(())
@@ -244,8 +261,27 @@ impl NoiseConfig {
             Some(v) => spread(v, dims).map_err(|m| field_error(field, m)),
             None => Ok(default),
         };
+        if plant.horizon > 0 && self.sensor_delay > plant.horizon {
+            return Err(field_error(
+                "sensor_delay",
+                format!(
+                    "must be at most the plant's horizon of {} steps, got {}",
+                    plant.horizon, self.sensor_delay
+                ),
+            ));
+        }
         let default_process = plant.states.iter().map(|s| s.2).collect();
-        let process = per_dim(&self.process_noise, n, default_process, "process_noise")?;
+        let process = match &self.process_noise {
+            // One value means "this std on every state it can act on": the rates.
+            Some(v) if v.len() == 1 && n != 1 => {
+                let all = spread(v, n).map_err(|m| field_error("process_noise", m))?;
+                all.iter()
+                    .zip(&plant.states)
+                    .map(|(x, s)| if s.1 { *x } else { 0.0 })
+                    .collect()
+            }
+            _ => per_dim(&self.process_noise, n, default_process, "process_noise")?,
+        };
         for ((name, rate, _), std) in plant.states.iter().zip(&process) {
             if *std > 0.0 && !rate {
                 return Err(field_error(
@@ -303,6 +339,7 @@ mod tests {
             action_levels: vec![vec![-1.0], vec![0.0], vec![1.0]],
             noop_action: 1,
             actuators: vec![(0.0, None)],
+            horizon: 10,
         }
     }
 
@@ -329,7 +366,7 @@ mod tests {
         });
         assert_eq!(e.to_string(), "obs_noise: expected 1 or 2 values, got 3");
         let e = bad(NoiseConfig {
-            process_noise: Some(vec![0.1]),
+            process_noise: Some(vec![0.1, 0.1]),
             ..Default::default()
         });
         assert_eq!(e.field, "process_noise");
@@ -339,6 +376,22 @@ mod tests {
             ..Default::default()
         });
         assert_eq!(e.field, "actuator_saturation");
+    }
+
+    #[test]
+    fn one_process_noise_value_acts_on_the_rates_only() {
+        let c = NoiseConfig {
+            process_noise: Some(vec![0.5]),
+            ..Default::default()
+        };
+        assert!(c.channels(&ports()).is_ok());
+        let e = NoiseConfig {
+            sensor_delay: 11,
+            ..Default::default()
+        };
+        let e = e.channels(&ports()).err().unwrap();
+        assert_eq!(e.field, "sensor_delay");
+        assert!(e.message.contains("horizon of 10"), "{e}");
     }
 
     #[test]

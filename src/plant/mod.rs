@@ -160,6 +160,7 @@ fn ports(m: &PlantModel) -> PlantPorts {
         action_levels: m.actions.iter().map(|a| a.levels.clone()).collect(),
         noop_action: m.noop_action,
         actuators: m.actuators.iter().map(|a| (a.bias, a.limit)).collect(),
+        horizon: m.horizon,
     }
 }
 

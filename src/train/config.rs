@@ -139,6 +139,19 @@ impl Default for TrainConfig {
     }
 }
 
+/// Most training episodes: ten million is weeks of CPU on the smallest plant;
+/// beyond it a typo (`--episodes 18446744073709551615`) would only allocate the
+/// log and never finish.
+pub const MAX_EPISODES: usize = 10_000_000;
+
+/// Widest MLP hidden layer: 4,096² weights are 128 MiB of f64 with their Adam
+/// moments; `--hidden 100000` asked for 10¹⁰ and aborted.
+pub const MAX_HIDDEN: usize = 4_096;
+
+/// Deepest VQC: 64 layers of the 16-qubit maximum is already ~3k rotations per
+/// forward pass; `--layers 1e9` tried to allocate the parameters.
+pub const MAX_LAYERS: usize = 64;
+
 /// A [`TrainConfig`] value out of range: names the field, the value and the rule.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("`{field}` {rule}, got {value}")]
@@ -176,7 +189,20 @@ impl TrainConfig {
                 fail(field, v.to_string(), "must be at least 1")
             }
         };
+        let at_most = |field, v: usize, max: usize, rule| {
+            if v <= max {
+                Ok(())
+            } else {
+                fail(field, v.to_string(), rule)
+            }
+        };
         at_least_one("episodes", self.episodes)?;
+        at_most(
+            "episodes",
+            self.episodes,
+            MAX_EPISODES,
+            "must be at most 10000000",
+        )?;
         positive("lr", self.lr)?;
         if !(self.lr_decay > 0.0 && self.lr_decay <= 1.0) {
             return fail("lr_decay", self.lr_decay.to_string(), "must be in (0, 1]");
@@ -194,6 +220,17 @@ impl TrainConfig {
         at_least_one("batch_episodes", self.batch_episodes)?;
         at_least_one("hidden", self.hidden)?;
         at_least_one("layers", self.layers)?;
+        // A batch larger than the run is harmless (the last update takes what is
+        // left, and plants' [defaults.train] batches meet short test runs), so
+        // it is bounded like `episodes`, not by it.
+        at_most(
+            "batch_episodes",
+            self.batch_episodes,
+            MAX_EPISODES,
+            "must be at most 10000000",
+        )?;
+        at_most("hidden", self.hidden, MAX_HIDDEN, "must be at most 4096")?;
+        at_most("layers", self.layers, MAX_LAYERS, "must be at most 64")?;
         if self.shots == Some(0) {
             return fail("shots", "0".into(), "must be at least 1");
         }

@@ -30,6 +30,7 @@ pub use schema::{
     ActionSpec, ActuatorSpec, ActuatorType, BodySpec, JointSpec, ObservationSpec, PlantFile,
     PlantSection, StateSpec, TerminationSpec,
 };
+pub use validate::{MAX_HORIZON, MAX_SUBSTEPS};
 
 /// A validation failure with its location in the plant file.
 #[derive(Debug, thiserror::Error)]
@@ -79,8 +80,7 @@ impl PlantSpec {
 
     /// Reads and validates a plant file from disk.
     pub fn from_path(path: &Path) -> anyhow::Result<Self> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| anyhow::anyhow!("cannot read plant file {}: {e}", path.display()))?;
+        let text = read_text_capped(path, "plant file")?;
         Ok(Self::parse(&text, &path.display().to_string())?)
     }
 
@@ -146,6 +146,37 @@ impl PlantSpec {
     pub fn default_process_noise(&self) -> Vec<f64> {
         self.model.states.iter().map(|s| s.process_noise).collect()
     }
+}
+
+/// Largest plant or matrix file read: the shipped ones are < 10 KiB.
+pub const MAX_FILE_BYTES: u64 = 1 << 20;
+
+/// Reads a UTF-8 text file of at most [`MAX_FILE_BYTES`], naming `what` and
+/// the path in every error. Checks the metadata first (a FIFO, a device such as
+/// `/dev/zero` or a directory is refused before any read), then reads through
+/// `Read::take`, so a file that grows while being read cannot exhaust memory.
+pub fn read_text_capped(path: &Path, what: &str) -> anyhow::Result<String> {
+    use std::io::Read;
+    let p = path.display();
+    let meta =
+        std::fs::metadata(path).map_err(|e| anyhow::anyhow!("cannot read {what} {p}: {e}"))?;
+    if !meta.is_file() {
+        anyhow::bail!("cannot read {what} {p}: not a regular file");
+    }
+    let too_big = || anyhow::anyhow!("{what} {p} is larger than {MAX_FILE_BYTES} bytes (1 MiB)");
+    if meta.len() > MAX_FILE_BYTES {
+        return Err(too_big());
+    }
+    let f =
+        std::fs::File::open(path).map_err(|e| anyhow::anyhow!("cannot read {what} {p}: {e}"))?;
+    let mut bytes = Vec::new();
+    f.take(MAX_FILE_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| anyhow::anyhow!("cannot read {what} {p}: {e}"))?;
+    if bytes.len() as u64 > MAX_FILE_BYTES {
+        return Err(too_big());
+    }
+    String::from_utf8(bytes).map_err(|e| anyhow::anyhow!("{what} {p} is not UTF-8: {e}"))
 }
 
 /// 1-based line number of a byte offset.

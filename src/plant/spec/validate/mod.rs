@@ -6,6 +6,7 @@
 //! reward — and the first error wins, so a file with several mistakes is
 //! always reported the same way.
 
+mod finite;
 mod mechanics;
 mod signals;
 
@@ -59,9 +60,20 @@ impl Ctx<'_> {
     }
 }
 
+/// Most physics substeps per control step. The shipped plants use ≤ 20; ten
+/// thousand is already ~500× slower than any of them, and beyond it one step
+/// would take seconds (a `substeps = 1e9` file hung the binary).
+pub const MAX_SUBSTEPS: usize = 10_000;
+
+/// Longest episode in steps. The shipped plants use ≤ 1,000; per-step buffers
+/// (trajectories, the sensor delay line) grow with it, so it is capped where a
+/// single episode would already take hours.
+pub const MAX_HORIZON: usize = 10_000_000;
+
 /// Checks `f` and resolves it; `source` and `text` locate errors.
 pub(super) fn validate(f: &PlantFile, source: &str, text: &str) -> Result<PlantModel, SpecError> {
     let cx = Ctx { source, text };
+    cx.finite_numbers()?;
     let (dt, substeps, horizon) = cx.plant_section(&f.plant)?;
     let bodies = cx.bodies(f)?;
     let joints = cx.joints(f, &bodies)?;
@@ -113,16 +125,22 @@ impl Ctx<'_> {
                 format!("field `plant.dt` must be a positive number of seconds, got {dt}"),
             ));
         }
-        if *p.substeps.get_ref() == 0 {
+        let substeps = *p.substeps.get_ref();
+        if !(1..=MAX_SUBSTEPS).contains(&substeps) {
             return Err(self.err(
                 p.substeps.span(),
-                "field `plant.substeps` must be at least 1",
+                format!(
+                    "field `plant.substeps` must be between 1 and {MAX_SUBSTEPS}, got {substeps}"
+                ),
             ));
         }
-        if *p.horizon.get_ref() == 0 {
+        let horizon = *p.horizon.get_ref();
+        if !(1..=MAX_HORIZON).contains(&horizon) {
             return Err(self.err(
                 p.horizon.span(),
-                "field `plant.horizon` must be at least 1 step",
+                format!(
+                    "field `plant.horizon` must be between 1 and {MAX_HORIZON} steps, got {horizon}"
+                ),
             ));
         }
         Ok((dt, *p.substeps.get_ref(), *p.horizon.get_ref()))

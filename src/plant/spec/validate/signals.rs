@@ -202,6 +202,17 @@ impl Ctx<'_> {
                     ));
                 }
             };
+            if t.min.is_none() && t.max.is_none() && t.abs_max.is_none() {
+                let span = t.state.as_ref().or(t.body.as_ref()).map(|s| s.span());
+                let line = span.map_or(1, |s| crate::plant::spec::line_of(self.text, s.start));
+                return Err(self.at_line(
+                    line,
+                    format!(
+                        "termination `{}` has no bound: give `min`, `max` or `abs_max` (without one it never fires)",
+                        t.name
+                    ),
+                ));
+            }
             let (mut low, mut high) = (
                 t.min.unwrap_or(f64::NEG_INFINITY),
                 t.max.unwrap_or(f64::INFINITY),
