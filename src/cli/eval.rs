@@ -27,10 +27,10 @@ pub struct EvalArgs {
     #[arg(long, default_value_t = 100)]
     pub episodes: usize,
     /// Observation-noise levels σ to evaluate at (comma list).
-    #[arg(long, default_value = "0")]
+    #[arg(long, default_value = "0", allow_hyphen_values = true)]
     pub noise: String,
     /// Evaluation seeds (comma list); each gives M fresh episodes, disjoint from training episodes.
-    #[arg(long, default_value = "0")]
+    #[arg(long, default_value = "0", allow_hyphen_values = true)]
     pub seeds: String,
     /// Take the most probable action instead of sampling from π.
     #[arg(long)]
@@ -226,6 +226,9 @@ pub fn run_act(a: ActArgs) -> anyhow::Result<()> {
                 .map_err(|_| anyhow::anyhow!("--obs: `{}` is not a number", t.trim()))
         })
         .collect::<Result<_, _>>()?;
+    if let Some(x) = obs.iter().find(|x| !x.is_finite()) {
+        anyhow::bail!("--obs values must be finite numbers, got {x}");
+    }
     let p = loaded.policy.as_mut();
     if obs.len() != p.obs_dim() {
         anyhow::bail!(

@@ -72,19 +72,20 @@ pub struct NoiseArgs {
 /// Process/measurement noise and CPS fault flags (everything but σ).
 #[derive(Debug, Clone, Args, Default)]
 pub struct FaultArgs {
-    /// Process-noise std w_t per state dimension (comma list, or one value for all).
-    /// Acts on rates (velocities) only; give 0 for position states. Default: the plant file's.
-    #[arg(long, value_name = "STD[,STD...]")]
+    /// Process-noise std w_t per state dimension. Acts on rates (velocities) only: a comma
+    /// list gives 0 for every position state; one value applies to every rate state and
+    /// leaves the positions at 0. Default: the plant file's.
+    #[arg(long, value_name = "STD[,STD...]", allow_hyphen_values = true)]
     pub process_noise: Option<String>,
     /// Measurement-noise std v_t per observation dimension (comma list, or one value for all).
     /// Default: the plant file's.
-    #[arg(long, value_name = "STD[,STD...]")]
+    #[arg(long, value_name = "STD[,STD...]", allow_hyphen_values = true)]
     pub obs_noise: Option<String>,
     /// Sensor delay: the observation the agent gets is this many steps old [default: 0].
     #[arg(long, value_name = "STEPS")]
     pub sensor_delay: Option<usize>,
     /// Sensor quantisation resolution per observation dimension (comma list or one value; 0 = off).
-    #[arg(long, value_name = "RES[,RES...]")]
+    #[arg(long, value_name = "RES[,RES...]", allow_hyphen_values = true)]
     pub quantization: Option<String>,
     /// Probability that the sensor repeats its previous observation [default: 0].
     #[arg(long, value_name = "P", allow_negative_numbers = true)]

@@ -31,7 +31,7 @@ pub struct RolloutArgs {
     pub greedy: bool,
     /// Initial state x_0 as a comma list in the plant's state order (see `cpsbench plants NAME`),
     /// instead of drawing it from the start distribution.
-    #[arg(long, value_name = "X0,X1,...")]
+    #[arg(long, value_name = "X0,X1,...", allow_hyphen_values = true)]
     pub init: Option<String>,
     /// Number of episodes.
     #[arg(long, default_value_t = 1)]

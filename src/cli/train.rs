@@ -147,6 +147,10 @@ pub struct TrainArgs {
     /// Output folder for runs.
     #[arg(long, default_value = "results/runs")]
     pub out: PathBuf,
+    /// Replace a run already in `<out>/<exp>/` (its policy files and recording are
+    /// removed, so no stale file stays beside the new config). Without it, train refuses.
+    #[arg(long)]
+    pub force: bool,
     /// Rerun the configuration stored in a run's config.json (gives a bit-identical reward_log.csv).
     /// Only --exp, --out, --quiet and --record may be combined with it.
     #[arg(long, value_name = "config.json")]
@@ -229,6 +233,7 @@ pub fn run(a: TrainArgs, given: &[String]) -> anyhow::Result<()> {
                 "from_config",
                 "exp",
                 "out",
+                "force",
                 "quiet",
                 "record",
                 "record_every",
@@ -275,7 +280,20 @@ pub fn run(a: TrainArgs, given: &[String]) -> anyhow::Result<()> {
         return Ok(());
     }
     let spec = Arc::new(spec::resolve(&cfg.plant)?);
+    train::files::check_exp_name(&a.exp).map_err(|e| errors::flag(e, "exp", "--exp"))?;
     let dir = train::run_dir(&a.out, &a.exp);
+    let previous = train::files::previous_run_files(&dir)?;
+    if !previous.is_empty() && !a.force {
+        anyhow::bail!(
+            "{} already holds a run ({}); choose another --exp, or pass --force to replace it",
+            dir.display(),
+            previous
+                .iter()
+                .filter_map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
     cpsbench::io::ensure_writable_dir(&dir)?;
     if a.record_every == 0 {
         anyhow::bail!("--record-every must be at least 1");
@@ -324,6 +342,12 @@ pub fn run(a: TrainArgs, given: &[String]) -> anyhow::Result<()> {
     let outcome = train::train(&cfg, spec.clone(), &noise, &mut prog)
         .map_err(|e| errors::flag(errors::noise_flags(e), "s_max", "--s-max"))?;
     bar.finish_and_clear();
+    // --force: only now that the new run exists is the old one removed, so a
+    // failed run leaves the previous one intact.
+    for p in &previous {
+        std::fs::remove_file(p)
+            .map_err(|e| anyhow::anyhow!("cannot remove {}: {e}", p.display()))?;
+    }
     let rc = RunConfig {
         cpsbench_version: env!("CARGO_PKG_VERSION").into(),
         exp: a.exp.clone(),

@@ -47,7 +47,14 @@ impl<'a> PolicyActor<'a> {
 }
 
 impl Actor for PolicyActor<'_> {
-    fn act(&mut self, obs: &[f64], _t: usize) -> anyhow::Result<usize> {
+    fn act(&mut self, obs: &[f64], t: usize) -> anyhow::Result<usize> {
+        // A policy fed NaN still returns confident-looking probabilities: refuse.
+        if let Some(i) = obs.iter().position(|x| !x.is_finite()) {
+            anyhow::bail!(
+                "observation {i} at step {t} is {}: the plant diverged, refusing to act on it",
+                obs[i]
+            );
+        }
         let noise = match &mut self.readout {
             ReadoutStream::Own(r) => r,
             ReadoutStream::SharedWithActions => &mut self.actions,

@@ -136,6 +136,18 @@ pub fn from_bytes(bytes: &[u8]) -> anyhow::Result<Loaded> {
         }
         other => anyhow::bail!("unknown policy kind `{other}`"),
     };
+    // A diverged or damaged file would act on NaN logits without a word.
+    if let Some(i) = policy.params().iter().position(|x| !x.is_finite()) {
+        let name = policy
+            .layout()
+            .into_iter()
+            .find(|t| (t.offset..t.offset + t.len()).contains(&i))
+            .map_or_else(|| "?".to_string(), |t| t.name);
+        anyhow::bail!(
+            "parameter {i} (tensor `{name}`) is {}: the policy's weights must be finite",
+            policy.params()[i]
+        );
+    }
     Ok(Loaded { policy, metadata })
 }
 
@@ -157,5 +169,13 @@ mod tests {
         assert_eq!(l.policy.params(), m.params());
         assert_eq!(l.metadata["plant"], "cartpole");
         assert_eq!(l.policy.kind(), "classical");
+    }
+
+    #[test]
+    fn non_finite_weights_are_refused() {
+        let mut m = Mlp::new(4, 8, 2, &mut crate::rng::stream(3, "t"));
+        m.params_mut()[5] = f64::NAN;
+        let e = from_bytes(&to_bytes(&m, &BTreeMap::new())).err().unwrap();
+        assert!(e.to_string().contains("must be finite"), "{e}");
     }
 }

@@ -20,6 +20,47 @@ pub fn run_dir(out: &Path, exp: &str) -> PathBuf {
     out.join(exp)
 }
 
+/// Checks that an experiment name is one path component, so `<out>/<exp>/`
+/// stays inside `out`: not empty, no `/` or `\\`, not `.` or `..`.
+pub fn check_exp_name(exp: &str) -> anyhow::Result<()> {
+    if exp.is_empty()
+        || exp == "."
+        || exp == ".."
+        || exp.contains(['/', '\\'])
+        || exp.contains('\0')
+    {
+        anyhow::bail!(
+            "`exp` must be a single folder name (no `/`, not `.` or `..`, not empty), got `{exp}`"
+        );
+    }
+    Ok(())
+}
+
+/// The files of an earlier run in `dir` that a new run would replace or leave
+/// stale beside its own: `config.json`, every `policy_*.safetensors`, `train.rrd`,
+/// `reward_log.csv`, `timing.json`. Empty when `dir` holds no run.
+pub fn previous_run_files(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
+    let rd = match std::fs::read_dir(dir) {
+        Ok(rd) => rd,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => anyhow::bail!("cannot list {}: {e}", dir.display()),
+    };
+    let mut found = Vec::new();
+    for entry in rd {
+        let entry = entry.map_err(|e| anyhow::anyhow!("cannot list {}: {e}", dir.display()))?;
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let ours = matches!(
+            name.as_str(),
+            "config.json" | "train.rrd" | "reward_log.csv" | "timing.json"
+        ) || (name.starts_with("policy_") && name.ends_with(".safetensors"));
+        if ours {
+            found.push(entry.path());
+        }
+    }
+    found.sort();
+    Ok(found)
+}
+
 /// The full resolved configuration of a run, written as `config.json`.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]

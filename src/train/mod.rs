@@ -246,6 +246,7 @@ pub fn train(
         }
         // 4-5. The policy step, then the value baseline's.
         let (loss, norm) = policy_step(cfg, policy.as_mut(), &mut adam, &batch, &adv, lr);
+        diverged(&batch, e, loss, norm)?;
         if let Some(v) = value.as_mut() {
             value_step(cfg, v, &batch, &returns);
         }
@@ -344,7 +345,7 @@ fn normalize(adv: &mut [Vec<f64>]) {
 
 /// The policy-gradient loss, its gradient (L2 added, norm clipped) and one Adam
 /// step; returns (loss, gradient norm before clipping). A non-finite gradient
-/// skips the step.
+/// skips the step, and the caller then stops the run.
 fn policy_step(
     cfg: &TrainConfig,
     policy: &mut dyn Policy,
@@ -392,10 +393,41 @@ fn policy_step(
         let s = cfg.clip / norm;
         grad.iter_mut().for_each(|g| *g *= s);
     }
+    // A non-finite norm ends the run (see [`diverged`]) before these parameters are used.
     if norm.is_finite() {
         adam.step(policy.params_mut(), &grad, lr);
     }
     (loss, norm)
+}
+
+/// Divergence is an error, not a silently skipped update: a non-finite return,
+/// loss or gradient norm in the update starting at episode `e` ends training,
+/// naming the episode, so no policy or log is written from a broken run.
+fn diverged(batch: &[Collected], e: usize, loss: f64, norm: f64) -> anyhow::Result<()> {
+    for (b, c) in batch.iter().enumerate() {
+        let ret: f64 = c.rewards.iter().sum();
+        if !ret.is_finite() {
+            anyhow::bail!(
+                "training diverged at episode {}: its return is {ret} (a reward was not finite)",
+                e + b
+            );
+        }
+    }
+    let what = if !loss.is_finite() {
+        Some(("loss", loss))
+    } else if !norm.is_finite() {
+        Some(("gradient norm", norm))
+    } else {
+        None
+    };
+    if let Some((what, v)) = what {
+        let last = e + batch.len() - 1;
+        anyhow::bail!(
+            "training diverged in the update of episodes {e}..={last}: the {what} is {v}; \
+             try a smaller `lr` or `clip`, or a bounded reward"
+        );
+    }
+    Ok(())
 }
 
 /// One MSE step of the value baseline on this batch's returns.
