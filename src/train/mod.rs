@@ -421,9 +421,12 @@ fn diverged(batch: &[Collected], e: usize, loss: f64, norm: f64) -> anyhow::Resu
         None
     };
     if let Some((what, v)) = what {
-        let last = e + batch.len() - 1;
+        let episodes = match batch.len() {
+            1 => format!("at episode {e}"),
+            n => format!("in the update of episodes {e}..={}", e + n - 1),
+        };
         anyhow::bail!(
-            "training diverged in the update of episodes {e}..={last}: the {what} is {v}; \
+            "training diverged {episodes}: the {what} is {v}; \
              try a smaller `lr` or `clip`, or a bounded reward"
         );
     }
