@@ -161,7 +161,9 @@ fn bad_flags_are_rejected_with_clear_messages() {
             "--obs-noise: expected 1 or 4 values, got 2",
         ),
         (
-            &["rollout", "--process-noise", "0.1"],
+            // One value now means every rate state (issue 15); a list that puts
+            // noise on a position state is still refused.
+            &["rollout", "--process-noise", "0.1,0.1,0.1,0.1"],
             "process noise acts on velocities only",
         ),
         (
