@@ -9,7 +9,9 @@
 //! | `eval_episodes.csv` | [`EvalEpisodeRow`]  | a matrix cell (one row per σ × episode) |
 //! | `summary.csv`       | [`SummaryRow`]      | the matrix (one row per cell × σ) |
 //! | `timing.json`       | [`Timing`]          | training; a matrix cell adds its evaluation |
-//! | `done.json`         | [`Done`]            | a matrix cell, last, to mark it complete |
+//! | `done.json`         | [`Done`]            | a matrix cell, last, to mark it complete (with [`FileCheck`]s) |
+//! | `failed.json`       | [`FailedCells`]     | a matrix run whose cells failed |
+//! | `.lock`             | [`LockHolder`]      | a matrix run or merge, while it writes |
 //! | `matrix.json`       | [`crate::matrix::Matrix`] | the matrix run and `merge` |
 //! | `config.json`       | [`crate::train::RunConfig`] | training               |
 //!
@@ -45,6 +47,14 @@ pub const DONE: &str = "done.json";
 pub const CONFIG: &str = "config.json";
 /// The resolved matrix of a matrix result directory.
 pub const MATRIX_JSON: &str = "matrix.json";
+/// The cells of a matrix result directory that failed in its last run.
+pub const FAILED: &str = "failed.json";
+/// The lock file of a matrix result directory: held (`flock`) while a run or
+/// a merge writes there; it names its holder.
+pub const LOCK: &str = ".lock";
+
+mod status;
+pub use status::{Done, FailedCell, FailedCells, FileCheck, LockHolder, hex_hash};
 
 /// A row type of a CSV result file: its columns in file order, and how a
 /// record is read back.
@@ -310,23 +320,6 @@ impl Timing {
     }
 }
 
-/// `done.json`: what a finished matrix cell is. Written last, inside the
-/// cell's partial directory, before the directory is renamed into place.
-/// Fields are in alphabetical order, the order the file has always had.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Done {
-    /// Agent name.
-    pub agent: String,
-    /// Cell key.
-    pub cell: String,
-    /// Plant name.
-    pub plant: String,
-    /// Training seed label.
-    pub seed: u64,
-    /// Training observation-noise σ.
-    pub train_noise: f64,
-}
-
 /// The CSV text of `rows`, header first (also with no rows).
 pub fn csv_text<R: CsvRow>(rows: &[R]) -> String {
     let mut w = csv::WriterBuilder::new()
@@ -559,6 +552,7 @@ mod tests {
             plant: "cartpole".into(),
             seed: 1,
             train_noise: 0.0,
+            ..Done::default()
         };
         assert_eq!(
             serde_json::to_string(&d).unwrap(),

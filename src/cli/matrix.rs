@@ -55,6 +55,10 @@ fn flag_words(e: anyhow::Error) -> anyhow::Error {
             errors.len(),
             errors.join("\n  ")
         ),
+        Some(E::Locked { dir, holder }) => anyhow::anyhow!(
+            "{} is in use by {holder}; wait for it to finish or choose another --out (nothing was changed)",
+            dir.display()
+        ),
         None => e,
     }
 }
@@ -118,15 +122,27 @@ fn execute(
         source_text: text,
     };
     let s = matrix::run(m, &opts).map_err(flag_words)?;
+    for (key, why) in &s.recomputed {
+        eprintln!("recomputed damaged cell {key}: {why}");
+    }
     println!(
-        "{} cell(s) computed, {} kept from before, in {:.1} s wall ({:.1} s training + {:.1} s evaluation, summed over cells)",
-        s.computed, s.skipped, s.seconds, s.train_seconds, s.eval_seconds
+        "{} cell(s) computed, {} kept from before, {} failed, in {:.1} s wall ({:.1} s training + {:.1} s evaluation, summed over cells)",
+        s.computed,
+        s.skipped,
+        s.failed.len(),
+        s.seconds,
+        s.train_seconds,
+        s.eval_seconds
     );
-    if s.complete {
+    if s.complete || !s.failed.is_empty() {
+        // With failed cells, still show (and report) what finished.
         println!("{}", matrix::text_summary(m, &out)?);
         if !no_report {
-            let r = cpsbench::report::write_report(&out)?;
-            println!("{}", r.text);
+            match cpsbench::report::write_report(&out) {
+                Ok(r) => println!("{}", r.text),
+                Err(e) if !s.complete => eprintln!("no report for the finished cells: {e:#}"),
+                Err(e) => return Err(e),
+            }
         }
         println!(
             "results: {}/summary.csv, {}/cells/, {}/report/",
@@ -134,7 +150,18 @@ fn execute(
             out.display(),
             out.display()
         );
-    } else {
+    }
+    if !s.failed.is_empty() {
+        let errors = s
+            .failed
+            .iter()
+            .map(|f| format!("{}: {}", f.cell, f.error))
+            .collect();
+        return Err(flag_words(
+            matrix::StoreError::CellsFailed { errors }.into(),
+        ));
+    }
+    if !s.complete {
         println!(
             "this shard is done; when all shards are, combine them: cpsbench merge DIR... --out MERGED"
         );

@@ -55,7 +55,7 @@ pub fn run_cell(m: &Matrix, cell: &Cell, out: &Path) -> anyhow::Result<(CellResu
     // save_run wrote the training timing; the cell's adds its evaluation.
     let timing =
         Timing::train(outcome.seconds, outcome.env_steps).with_eval(eval_seconds, eval_steps);
-    store::write_cell_results(&partial, cell, &evals, &timing)?;
+    store::write_cell_results(&partial, cell, &evals, &timing, &spec.text)?;
     store::finish_cell(out, &cell.key, &partial)?;
     outcome.log.clear();
     Ok((

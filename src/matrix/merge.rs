@@ -10,7 +10,7 @@ use crate::results;
 
 /// Combines shard directories into `out`: checks they ran the same matrix,
 /// copies their cells (identical cells may appear in several), and rebuilds
-/// `summary.csv`. Returns the matrix, the number of cells copied and whether
+/// `summary.csv`, holding the lock on `out` ([`super::lock_out`]) meanwhile. Returns the matrix, the number of cells copied and whether
 /// the matrix is now complete.
 pub fn merge(dirs: &[PathBuf], out: &Path) -> anyhow::Result<(Matrix, usize, bool)> {
     if dirs.is_empty() {
@@ -41,6 +41,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> anyhow::Result<(Matrix, usize, boo
     }
     let (m, src, _) = matrix.expect("at least one");
     crate::io::ensure_writable_dir(out)?;
+    let _lock = super::lock::lock_out(out, "merge")?;
     let out_matrix = out.join(results::MATRIX_JSON);
     if out_matrix.exists() && Matrix::read_json(&out_matrix)? != m {
         return Err(StoreError::DifferentMatrix {

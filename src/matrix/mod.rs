@@ -15,6 +15,16 @@
 //! - **Atomic, resumable cells.** A cell is computed in `cells/.<key>.partial/`
 //!   and renamed to `cells/<key>/` only when every file is written; a `kill -9`
 //!   loses at most the cells in flight, and a resumed run recomputes exactly those.
+//! - **One writer.** A run or merge holds an OS lock on `OUT/.lock` ([`lock_out`]);
+//!   a second one refuses at once, naming the holder. The kernel drops the lock
+//!   when its holder dies, so a killed run never leaves a stale lock.
+//! - **Verified resume.** `done.json` records the size and FNV-1a of every file of
+//!   the cell, and the hashes of its config and plant file; a resumed run keeps a
+//!   cell only if all of these match and its files parse, and recomputes it
+//!   otherwise (a changed plant file, a damaged or missing file).
+//! - **Failed cells.** A cell whose training or evaluation fails or panics is
+//!   listed (with its error) in `failed.json` and the run's summary; the other
+//!   cells go on, and a resumed run retries it.
 //! - **Sharding.** [`Shard`] `i/n` takes every n-th cell (by declared order)
 //!   starting at i, so a scheduler's array index maps to a fixed subset;
 //!   [`merge`] combines shard directories into one result.
@@ -24,14 +34,17 @@
 mod cell;
 mod cells;
 mod file;
+mod lock;
 mod merge;
 mod run;
 pub mod store;
 mod summary;
+mod verify;
 
 pub use cell::{CellResult, run_cell};
 pub use cells::{AGENT_PRESETS, Cell, preset_names};
 pub use file::{Matrix, MatrixSection, RecordMode};
+pub use lock::{OutLock, lock_out};
 pub use merge::merge;
 pub use run::{RunOptions, RunSummary, Shard, run};
 pub use store::{StoreError, cell_complete, eval_csv};

@@ -7,9 +7,9 @@ use std::time::Instant;
 
 use super::store::{self, StoreError, cell_complete};
 use super::summary::write_summary;
-use super::{Cell, Matrix, run_cell};
+use super::{Cell, Matrix, lock, run_cell, verify};
 use crate::io::write_text;
-use crate::results;
+use crate::results::{self, FailedCell, FailedCells};
 
 /// Shard `i/n` of a matrix: every n-th cell by declared order, starting at i.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -67,8 +67,15 @@ pub struct RunSummary {
     pub cells_total: usize,
     /// Cells computed now.
     pub computed: usize,
-    /// Cells skipped because complete.
+    /// Cells skipped because complete (and, on resume, verified).
     pub skipped: usize,
+    /// Finished cells that failed verification on resume and were recomputed:
+    /// (key, why).
+    pub recomputed: Vec<(String, String)>,
+    /// Cells that failed (an error or a panic), in declared order; also written
+    /// to `failed.json`. The run goes on without them, and a resumed run
+    /// retries them.
+    pub failed: Vec<FailedCell>,
     /// Wall seconds.
     pub seconds: f64,
     /// Sum over computed cells of training seconds.
@@ -77,6 +84,15 @@ pub struct RunSummary {
     pub eval_seconds: f64,
     /// Whether every cell of the whole matrix is now in `out`.
     pub complete: bool,
+}
+
+/// The message of a panic payload.
+fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
+    payload
+        .downcast_ref::<&str>()
+        .map(|s| (*s).to_string())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "(no message)".into())
 }
 
 fn progress_bar(len: usize, visible: bool) -> indicatif::ProgressBar {
@@ -97,10 +113,14 @@ fn progress_bar(len: usize, visible: bool) -> indicatif::ProgressBar {
 
 /// Runs (this shard of) a matrix into `opts.out`.
 ///
-/// Fails with a [`StoreError`] when `out` holds another matrix's cells, holds
-/// this matrix's finished cells without `resume`, or when cells fail.
+/// Fails with a [`StoreError`] when another run or merge holds `out`, when
+/// `out` holds another matrix's cells, or holds this matrix's finished cells
+/// without `resume`. A cell that fails (an error or a panic) does not stop the
+/// others: it is listed in [`RunSummary::failed`] and `failed.json`, and
+/// `summary.csv` holds the cells that finished.
 pub fn run(m: &Matrix, opts: &RunOptions) -> anyhow::Result<RunSummary> {
     crate::io::ensure_writable_dir(&opts.out)?;
+    let _lock = lock::lock_out(&opts.out, "matrix")?;
     store::check_same_matrix(m, &opts.out)?;
     let all = m.cells()?;
     let mine: Vec<Cell> = all
@@ -109,7 +129,7 @@ pub fn run(m: &Matrix, opts: &RunOptions) -> anyhow::Result<RunSummary> {
         .filter(|(i, _)| opts.shard.is_none_or(|s| i % s.count == s.index))
         .map(|(_, c)| c.clone())
         .collect();
-    let done_before: Vec<bool> = mine
+    let mut done_before: Vec<bool> = mine
         .iter()
         .map(|c| cell_complete(&opts.out, &c.key))
         .collect();
@@ -118,6 +138,25 @@ pub fn run(m: &Matrix, opts: &RunOptions) -> anyhow::Result<RunSummary> {
             dir: opts.out.clone(),
         }
         .into());
+    }
+    // A finished cell is kept only if it checks out; a damaged one is removed
+    // now (so no summary ever reads it) and computed again below.
+    let mut recomputed = Vec::new();
+    if done_before.iter().any(|d| *d) {
+        let plants = verify::plant_texts(m)?;
+        for (c, done) in mine.iter().zip(done_before.iter_mut()) {
+            let text = plants.get(&c.config.plant).map_or("", String::as_str);
+            if !*done {
+                continue;
+            }
+            if let Some(why) = verify::damage(m, c, &opts.out, text) {
+                let dir = store::cell_dir(&opts.out, &c.key);
+                std::fs::remove_dir_all(&dir)
+                    .map_err(|e| anyhow::anyhow!("cannot remove {}: {e}", dir.display()))?;
+                recomputed.push((c.key.clone(), why));
+                *done = false;
+            }
+        }
     }
     m.write_json(&opts.out.join(results::MATRIX_JSON))?;
     write_text(&opts.out.join("matrix.toml"), &opts.source_text)?;
@@ -134,16 +173,29 @@ pub fn run(m: &Matrix, opts: &RunOptions) -> anyhow::Result<RunSummary> {
     if skipped > 0 {
         bar.println(format!("resuming: {skipped} finished cell(s) kept"));
     }
+    for (key, why) in &recomputed {
+        bar.println(format!(
+            "cell {key} is damaged and is computed again: {why}"
+        ));
+    }
     let start = Instant::now();
     let best = std::sync::Mutex::new((f64::NEG_INFINITY, String::new()));
-    let errors = std::sync::Mutex::new(Vec::<String>::new());
+    let errors = std::sync::Mutex::new(Vec::<FailedCell>::new());
     let times = std::sync::Mutex::new((0.0f64, 0.0f64));
     let finished = AtomicUsize::new(0);
     // A shared queue instead of a recursive split: each worker takes the next
     // cell as soon as it is free, so uneven cells (a 500-step MLP evaluation vs
     // a 10-step VQC one) balance out. Order never affects results.
     let next = AtomicUsize::new(0);
-    let run_one = |cell: &Cell| match run_cell(m, cell, &opts.out) {
+    // A panicking cell is a failed cell, not a dead run: catch it here, in the
+    // worker, so the scope never sees it and the other cells go on.
+    let caught = |cell: &Cell| {
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            run_cell(m, cell, &opts.out)
+        }))
+        .unwrap_or_else(|p| Err(anyhow::anyhow!("panicked: {}", panic_text(p.as_ref()))))
+    };
+    let run_one = |cell: &Cell| match caught(cell) {
         Ok((res, tsec, esec)) => {
             let r0 = &res.evals[0];
             {
@@ -164,10 +216,15 @@ pub fn run(m: &Matrix, opts: &RunOptions) -> anyhow::Result<RunSummary> {
         }
         Err(e) => {
             bar.println(format!("cell {} failed: {e:#}", cell.key));
+            // What the failed cell left is never trusted; a resume retries it.
+            let _ = std::fs::remove_dir_all(store::partial_dir(&opts.out, &cell.key));
             errors
                 .lock()
-                .expect("lock")
-                .push(format!("{}: {e:#}", cell.key));
+                .unwrap_or_else(|p| p.into_inner())
+                .push(FailedCell {
+                    cell: cell.key.clone(),
+                    error: format!("{e:#}"),
+                });
             bar.inc(1);
         }
     };
@@ -183,9 +240,26 @@ pub fn run(m: &Matrix, opts: &RunOptions) -> anyhow::Result<RunSummary> {
         }
     });
     bar.finish_and_clear();
-    let errors = errors.into_inner().expect("lock");
-    if !errors.is_empty() {
-        return Err(StoreError::CellsFailed { errors }.into());
+    let mut failed = errors.into_inner().unwrap_or_else(|p| p.into_inner());
+    let order: std::collections::HashMap<&str, usize> = mine
+        .iter()
+        .enumerate()
+        .map(|(i, c)| (c.key.as_str(), i))
+        .collect();
+    failed.sort_by_key(|f| order.get(f.cell.as_str()).copied());
+    let failed_path = opts.out.join(results::FAILED);
+    if failed.is_empty() {
+        if failed_path.exists() {
+            std::fs::remove_file(&failed_path)
+                .map_err(|e| anyhow::anyhow!("cannot remove {}: {e}", failed_path.display()))?;
+        }
+    } else {
+        crate::io::write_json(
+            &failed_path,
+            &FailedCells {
+                cells: failed.clone(),
+            },
+        )?;
     }
     let complete = all.iter().all(|c| cell_complete(&opts.out, &c.key));
     write_summary(m, &opts.out)?;
@@ -194,6 +268,8 @@ pub fn run(m: &Matrix, opts: &RunOptions) -> anyhow::Result<RunSummary> {
         cells_total: mine.len(),
         computed: finished.into_inner(),
         skipped,
+        recomputed,
+        failed,
         seconds: start.elapsed().as_secs_f64(),
         train_seconds,
         eval_seconds,

@@ -6,18 +6,21 @@
 //! OUT/cells/<key>/     a finished cell: config.json, reward_log.csv, eval.csv,
 //!                      eval_episodes.csv, timing.json, policy_*.safetensors, done.json
 //! OUT/cells/.<key>.partial/   a cell being computed (never trusted after a crash)
+//! OUT/failed.json      the cells that failed in the last run, with their errors
+//! OUT/.lock            locked while a run or merge writes here; names its holder
 //! ```
 //!
 //! A cell is written into its partial directory, `done.json` last, and the
 //! directory is renamed into place, so a visible cell is always complete.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 
 use super::{Cell, Matrix};
 use crate::eval::EvalSummary;
-use crate::results::{self, Done, EvalEpisodeRow, EvalRow, Timing};
+use crate::results::{self, Done, EvalEpisodeRow, EvalRow, FileCheck, Timing};
 
 /// Errors about the state of an output directory. The command line maps them
 /// to its own wording (flag names); the library names [`super::RunOptions`] fields.
@@ -50,6 +53,17 @@ pub enum StoreError {
     CellsFailed {
         /// `key: error` per failed cell.
         errors: Vec<String>,
+    },
+    /// Another run or merge holds the lock on `out`.
+    #[error(
+        "{} is in use by {holder}; wait for it to finish or choose another output directory (nothing was changed)",
+        .dir.display()
+    )]
+    Locked {
+        /// The output directory.
+        dir: PathBuf,
+        /// Who holds the lock (command, pid, host, start time).
+        holder: String,
     },
 }
 
@@ -135,20 +149,45 @@ fn eval_episode_rows(evals: &[EvalSummary]) -> Vec<EvalEpisodeRow> {
     rows
 }
 
-/// Writes a cell's evaluation files, its full timing and, last, `done.json`.
+/// FNV-1a (hex) of a cell's resolved training config, as stored in `done.json`.
+pub(super) fn config_hash(cell: &Cell) -> anyhow::Result<String> {
+    Ok(results::hex_hash(
+        serde_json::to_string(&cell.config)?.as_bytes(),
+    ))
+}
+
+/// Writes a cell's evaluation files, its full timing and, last, `done.json`
+/// with the size and hash of every other file in `dir` and the cell's
+/// identity (`plant_text`: the plant file it was computed with).
 pub(super) fn write_cell_results(
     dir: &Path,
     cell: &Cell,
     evals: &[EvalSummary],
     timing: &Timing,
+    plant_text: &str,
 ) -> anyhow::Result<()> {
     results::write_csv(&dir.join(results::EVAL), &eval_rows(evals))?;
     results::write_csv(&dir.join(results::EVAL_EPISODES), &eval_episode_rows(evals))?;
     results::write_timing(dir, timing)?;
+    let mut files = BTreeMap::new();
+    for e in std::fs::read_dir(dir).with_context(|| format!("cannot list {}", dir.display()))? {
+        let p = e?.path();
+        let name = p
+            .file_name()
+            .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+        if name == results::DONE || !p.is_file() {
+            continue;
+        }
+        let bytes = std::fs::read(&p).with_context(|| format!("cannot read {}", p.display()))?;
+        files.insert(name, FileCheck::of(&bytes));
+    }
     let done = Done {
         agent: cell.agent.clone(),
         cell: cell.key.clone(),
+        config_hash: Some(config_hash(cell)?),
+        files,
         plant: cell.plant.clone(),
+        plant_hash: Some(results::hex_hash(plant_text.as_bytes())),
         seed: cell.seed,
         train_noise: cell.train_noise,
     };

@@ -1,0 +1,106 @@
+//! Checking a finished cell before a resumed run keeps it: its files are
+//! present and parse, they are the bytes `done.json` recorded, and the cell was
+//! computed with today's plant file and config. A cell that fails a check is
+//! recomputed, never trusted.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use super::store::{cell_dir, config_hash};
+use super::{Cell, Matrix};
+use crate::plant::spec;
+use crate::results::{self, Done, EvalEpisodeRow, EvalRow, FileCheck, RewardLogRow};
+use crate::train::RunConfig;
+
+/// The plant file text of each plant of the matrix (by its `plants` entry), so
+/// cells can be checked against the physics they would be computed with now.
+pub(super) fn plant_texts(m: &Matrix) -> anyhow::Result<BTreeMap<String, String>> {
+    let mut out = BTreeMap::new();
+    for p in &m.plants {
+        out.insert(p.clone(), spec::resolve(p)?.text);
+    }
+    Ok(out)
+}
+
+/// Why the finished cell `cell` in `out` cannot be kept, or `None` if it can.
+/// `plant_text` is the plant file the cell would be computed with now.
+pub(super) fn damage(m: &Matrix, cell: &Cell, out: &Path, plant_text: &str) -> Option<String> {
+    check(m, cell, out, plant_text).err()
+}
+
+fn check(m: &Matrix, cell: &Cell, out: &Path, plant_text: &str) -> Result<(), String> {
+    let dir = cell_dir(out, &cell.key);
+    let done: Done = results::read_json(&dir.join(results::DONE)).map_err(|e| format!("{e:#}"))?;
+    if done.cell != cell.key {
+        return Err(format!("done.json names cell `{}`", done.cell));
+    }
+    if let Some(h) = &done.plant_hash
+        && *h != results::hex_hash(plant_text.as_bytes())
+    {
+        return Err(format!(
+            "the plant file ({}) changed since the cell was computed",
+            cell.config.plant
+        ));
+    }
+    if let Some(h) = &done.config_hash
+        && config_hash(cell).ok().as_ref() != Some(h)
+    {
+        return Err("its training configuration changed since it was computed".into());
+    }
+    for (name, want) in &done.files {
+        let p = dir.join(name);
+        let bytes =
+            std::fs::read(&p).map_err(|e| format!("{} cannot be read: {e}", p.display()))?;
+        let got = FileCheck::of(&bytes);
+        if got.size != want.size {
+            return Err(format!(
+                "{} has {} bytes, done.json recorded {}",
+                p.display(),
+                got.size,
+                want.size
+            ));
+        }
+        if got.fnv1a != want.fnv1a {
+            return Err(format!(
+                "{} is not the file that was written (its hash differs from done.json)",
+                p.display()
+            ));
+        }
+    }
+    // Also for an older done.json that recorded no files: the files the
+    // summary and the report read must be there and parse, whole.
+    let e = |e: anyhow::Error| format!("{e:#}");
+    let cfg: RunConfig = results::read_json(&dir.join(results::CONFIG)).map_err(e)?;
+    let log: Vec<RewardLogRow> = results::read_csv(&dir.join(results::REWARD_LOG)).map_err(e)?;
+    if log.len() != cfg.train.episodes {
+        return Err(format!(
+            "{} has {} row(s), the run trained {} episode(s)",
+            dir.join(results::REWARD_LOG).display(),
+            log.len(),
+            cfg.train.episodes
+        ));
+    }
+    let evals: Vec<EvalRow> = results::read_csv(&dir.join(results::EVAL)).map_err(e)?;
+    let sigmas: Vec<u64> = evals.iter().map(|r| r.sigma.to_bits()).collect();
+    let want: Vec<u64> = m.eval_noise.iter().map(|s| s.to_bits()).collect();
+    if sigmas != want {
+        return Err(format!(
+            "{} has rows for σ = {:?}, the matrix evaluates σ = {:?}",
+            dir.join(results::EVAL).display(),
+            evals.iter().map(|r| r.sigma).collect::<Vec<_>>(),
+            m.eval_noise
+        ));
+    }
+    let episodes: Vec<EvalEpisodeRow> =
+        results::read_csv(&dir.join(results::EVAL_EPISODES)).map_err(e)?;
+    if episodes.len() != m.eval_noise.len() * m.eval_episodes {
+        return Err(format!(
+            "{} has {} row(s), expected {} σ × {} episodes",
+            dir.join(results::EVAL_EPISODES).display(),
+            episodes.len(),
+            m.eval_noise.len(),
+            m.eval_episodes
+        ));
+    }
+    Ok(())
+}
