@@ -208,6 +208,22 @@ fn damaged_cells_are_recomputed_on_resume() {
     }
     std::fs::write(&old_done, serde_json::to_string(&done).unwrap()).unwrap();
 
+    // merge refuses a damaged cell, naming it.
+    let merged = d.path().join("merged");
+    let o = cpsbench(&[
+        "merge",
+        out.to_str().unwrap(),
+        "--out",
+        merged.to_str().unwrap(),
+        "--no-report",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let e = stderr(&o);
+    assert!(
+        e.contains("cell cartpole__mlp-8__s1__n0 in") && e.contains("cannot be merged"),
+        "{e}"
+    );
+
     let o = ok(matrix(&f, &out, &["--resume", "--jobs", "2"]));
     let e = stderr(&o);
     assert!(

@@ -5,7 +5,10 @@
 //! on `OUT/.lock`, not the file's existence: the kernel drops it when the
 //! holder exits, even by `kill -9`, so no stale lock is ever left behind. The
 //! file names its holder (pid, host, start time) for the error a second run
-//! gets.
+//! gets. The holder removes the file when it is done, so a finished run leaves
+//! nothing behind; a taker that locked a file already removed (it opened it
+//! just before the removal) notices that the path no longer names its file and
+//! tries again.
 
 use std::fs::{File, OpenOptions, TryLockError};
 use std::io::{Read, Seek, Write};
@@ -17,8 +20,8 @@ use anyhow::Context;
 use super::store::StoreError;
 use crate::results::{self, LockHolder};
 
-/// A held lock on a result directory; released when dropped (or when the
-/// process ends, however it ends).
+/// A held lock on a result directory; released (and its file removed) when
+/// dropped, or released when the process ends, however it ends.
 #[derive(Debug)]
 pub struct OutLock {
     /// The open, locked `.lock` file: closing it releases the lock.
@@ -27,9 +30,41 @@ pub struct OutLock {
     pub path: PathBuf,
 }
 
+impl Drop for OutLock {
+    fn drop(&mut self) {
+        // Removed while still locked, so no one can lock this file after it
+        // has left the directory without noticing (see `lock_out`).
+        let _ = std::fs::remove_file(&self.path);
+    }
+}
+
+/// Whether `path` still names the open `file` (same device and inode).
+fn names_file(path: &Path, file: &File) -> bool {
+    use std::os::unix::fs::MetadataExt;
+    match (std::fs::metadata(path), file.metadata()) {
+        (Ok(a), Ok(b)) => a.dev() == b.dev() && a.ino() == b.ino(),
+        _ => false,
+    }
+}
+
 /// Takes the exclusive lock on `out` (which must exist) for `command`, or
 /// fails at once with [`StoreError::Locked`] naming the holder.
 pub fn lock_out(out: &Path, command: &str) -> anyhow::Result<OutLock> {
+    // A few tries: each failed one means a holder just finished and removed
+    // the file we had opened.
+    for _ in 0..100 {
+        if let Some(lock) = try_lock_out(out, command)? {
+            return Ok(lock);
+        }
+    }
+    anyhow::bail!(
+        "cannot lock {}: its lock file keeps being replaced",
+        out.join(results::LOCK).display()
+    )
+}
+
+/// One attempt of [`lock_out`]: `None` if the locked file was removed meanwhile.
+fn try_lock_out(out: &Path, command: &str) -> anyhow::Result<Option<OutLock>> {
     let path = out.join(results::LOCK);
     // Never truncate on open: until we hold the lock, the text is the holder's.
     let mut file = OpenOptions::new()
@@ -62,6 +97,9 @@ pub fn lock_out(out: &Path, command: &str) -> anyhow::Result<OutLock> {
             return Err(e).with_context(|| format!("cannot lock {}", path.display()));
         }
     }
+    if !names_file(&path, &file) {
+        return Ok(None);
+    }
     let started_unix = SystemTime::now()
         .duration_since(UNIX_EPOCH)
         .map_or(0, |d| d.as_secs());
@@ -77,7 +115,7 @@ pub fn lock_out(out: &Path, command: &str) -> anyhow::Result<OutLock> {
         .and_then(|()| file.rewind())
         .and_then(|()| file.write_all(text.as_bytes()))
         .with_context(|| format!("cannot write the lock file {}", path.display()))?;
-    Ok(OutLock { _file: file, path })
+    Ok(Some(OutLock { _file: file, path }))
 }
 
 /// This machine's host name (`?` if it cannot be read).
@@ -134,6 +172,10 @@ mod tests {
         assert!(e.contains(&format!("pid {}", std::process::id())), "{e}");
         assert!(e.contains("`matrix`"), "{e}");
         drop(held);
+        assert!(
+            !d.path().join(results::LOCK).exists(),
+            "removed when released"
+        );
         lock_out(d.path(), "merge").unwrap();
     }
 }

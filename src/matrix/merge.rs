@@ -10,7 +10,9 @@ use crate::results;
 
 /// Combines shard directories into `out`: checks they ran the same matrix,
 /// copies their cells (identical cells may appear in several), and rebuilds
-/// `summary.csv`, holding the lock on `out` ([`super::lock_out`]) meanwhile. Returns the matrix, the number of cells copied and whether
+/// `summary.csv`, holding the lock on `out` ([`super::lock_out`]) meanwhile.
+/// Every cell is verified first (files present, parsing, matching `done.json`
+/// and today's plant file): a damaged cell is an error naming it. Returns the matrix, the number of cells copied and whether
 /// the matrix is now complete.
 pub fn merge(dirs: &[PathBuf], out: &Path) -> anyhow::Result<(Matrix, usize, bool)> {
     if dirs.is_empty() {
@@ -53,10 +55,21 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> anyhow::Result<(Matrix, usize, boo
     write_text(&out.join("matrix.toml"), &src)?;
     std::fs::create_dir_all(out.join("cells"))?;
     let mut copied = 0;
+    let plants = super::verify::plant_texts(&m)?;
     for c in m.cells()? {
+        let plant_text = plants.get(&c.config.plant).map_or("", String::as_str);
         for d in dirs {
             if !cell_complete(d, &c.key) {
                 continue;
+            }
+            // A damaged cell, or one computed with another plant file, is
+            // never merged as if it were a result.
+            if let Some(why) = super::verify::damage(&m, &c, d, plant_text) {
+                anyhow::bail!(
+                    "cell {} in {} cannot be merged: {why} (run that shard again with `resume` set to recompute it)",
+                    c.key,
+                    d.display()
+                );
             }
             let target = cell_dir(out, &c.key);
             if cell_complete(out, &c.key) {

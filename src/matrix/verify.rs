@@ -47,28 +47,9 @@ fn check(m: &Matrix, cell: &Cell, out: &Path, plant_text: &str) -> Result<(), St
     {
         return Err("its training configuration changed since it was computed".into());
     }
-    for (name, want) in &done.files {
-        let p = dir.join(name);
-        let bytes =
-            std::fs::read(&p).map_err(|e| format!("{} cannot be read: {e}", p.display()))?;
-        let got = FileCheck::of(&bytes);
-        if got.size != want.size {
-            return Err(format!(
-                "{} has {} bytes, done.json recorded {}",
-                p.display(),
-                got.size,
-                want.size
-            ));
-        }
-        if got.fnv1a != want.fnv1a {
-            return Err(format!(
-                "{} is not the file that was written (its hash differs from done.json)",
-                p.display()
-            ));
-        }
-    }
-    // Also for an older done.json that recorded no files: the files the
-    // summary and the report read must be there and parse, whole.
+    // First (and also for an older done.json that recorded no files): the
+    // files the summary and the report read must be there and parse, whole;
+    // a parse error names the file and line, the most useful message.
     let e = |e: anyhow::Error| format!("{e:#}");
     let cfg: RunConfig = results::read_json(&dir.join(results::CONFIG)).map_err(e)?;
     let log: Vec<RewardLogRow> = results::read_csv(&dir.join(results::REWARD_LOG)).map_err(e)?;
@@ -101,6 +82,26 @@ fn check(m: &Matrix, cell: &Cell, out: &Path, plant_text: &str) -> Result<(), St
             m.eval_noise.len(),
             m.eval_episodes
         ));
+    }
+    for (name, want) in &done.files {
+        let p = dir.join(name);
+        let bytes =
+            std::fs::read(&p).map_err(|e| format!("{} cannot be read: {e}", p.display()))?;
+        let got = FileCheck::of(&bytes);
+        if got.size != want.size {
+            return Err(format!(
+                "{} has {} bytes, done.json recorded {}",
+                p.display(),
+                got.size,
+                want.size
+            ));
+        }
+        if got.fnv1a != want.fnv1a {
+            return Err(format!(
+                "{} is not the file that was written (its hash differs from done.json)",
+                p.display()
+            ));
+        }
     }
     Ok(())
 }
