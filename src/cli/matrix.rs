@@ -65,8 +65,8 @@ fn flag_words(e: anyhow::Error) -> anyhow::Error {
 
 /// Runs a matrix file.
 pub fn run(a: MatrixArgs) -> anyhow::Result<()> {
-    let m = Matrix::from_path(&a.file)?;
-    let text = std::fs::read_to_string(&a.file)?;
+    let text = cpsbench::plant::spec::read_text_capped(&a.file, "matrix file")?;
+    let m = Matrix::parse(&text, &a.file.display().to_string())?;
     let out = a
         .out
         .clone()
@@ -250,8 +250,7 @@ pub fn run_reproduce(a: ReproduceArgs) -> anyhow::Result<()> {
     let text = if a.matrix == default && !default.exists() {
         PAPER_MATRIX.to_string()
     } else {
-        std::fs::read_to_string(&a.matrix)
-            .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", a.matrix.display()))?
+        cpsbench::plant::spec::read_text_capped(&a.matrix, "matrix file")?
     };
     let m = Matrix::parse(&text, &a.matrix.display().to_string())?;
     execute(&m, text, a.out, a.jobs, true, None, a.quiet, false)

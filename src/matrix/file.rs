@@ -111,8 +111,8 @@ pub struct Matrix {
 impl Matrix {
     /// Reads and validates a matrix file.
     pub fn from_path(path: &Path) -> anyhow::Result<Self> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| anyhow::anyhow!("cannot read matrix file {}: {e}", path.display()))?;
+        // Size-capped and regular files only: `/dev/zero` must not read forever.
+        let text = spec::read_text_capped(path, "matrix file")?;
         Self::parse(&text, &path.display().to_string())
     }
 
