@@ -66,7 +66,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> anyhow::Result<(Matrix, usize, boo
             // never merged as if it were a result.
             if let Some(why) = super::verify::damage(&m, &c, d, plant_text) {
                 anyhow::bail!(
-                    "cell {} in {} cannot be merged: {why} (run that shard again with `resume` set to recompute it)",
+                    "cell {} in {} cannot be merged: {why} (resume that shard's run to recompute it)",
                     c.key,
                     d.display()
                 );
