@@ -26,39 +26,6 @@ fn run_matrix(file: &str, out: &Path, extra: &[&str]) {
     );
 }
 
-/// Every deterministic file of a result directory, as (relative path, bytes).
-fn deterministic_files(dir: &Path) -> Vec<(String, Vec<u8>)> {
-    let mut out = vec![(
-        "summary.csv".to_string(),
-        std::fs::read(dir.join("summary.csv")).unwrap(),
-    )];
-    let mut cells: Vec<_> = std::fs::read_dir(dir.join("cells"))
-        .unwrap()
-        .flatten()
-        .map(|e| e.path())
-        .collect();
-    cells.sort();
-    for c in cells {
-        for f in [
-            "reward_log.csv",
-            "eval.csv",
-            "eval_episodes.csv",
-            "config.json",
-            "policy_classical.safetensors",
-            "policy_quantum.safetensors",
-        ] {
-            let p = c.join(f);
-            if p.exists() {
-                out.push((
-                    format!("{}/{f}", c.file_name().unwrap().to_string_lossy()),
-                    std::fs::read(p).unwrap(),
-                ));
-            }
-        }
-    }
-    out
-}
-
 fn assert_same(a: &Path, b: &Path) {
     let (fa, fb) = (deterministic_files(a), deterministic_files(b));
     assert_eq!(fa.len(), fb.len(), "different file sets");

@@ -31,36 +31,6 @@ fn ok(o: Output) -> Output {
     o
 }
 
-/// The deterministic files of a result directory, as (relative path, bytes).
-fn deterministic_files(dir: &Path) -> Vec<(String, Vec<u8>)> {
-    let mut out = vec![(
-        "summary.csv".to_string(),
-        std::fs::read(dir.join("summary.csv")).unwrap(),
-    )];
-    let mut cells: Vec<_> = std::fs::read_dir(dir.join("cells"))
-        .unwrap()
-        .flatten()
-        .map(|e| e.path())
-        .collect();
-    cells.sort();
-    for c in cells {
-        let mut files: Vec<_> = std::fs::read_dir(&c)
-            .unwrap()
-            .flatten()
-            .map(|e| e.file_name().to_string_lossy().into_owned())
-            .filter(|n| n != "timing.json" && n != "done.json")
-            .collect();
-        files.sort();
-        for f in files {
-            out.push((
-                format!("{}/{f}", c.file_name().unwrap().to_string_lossy()),
-                std::fs::read(c.join(&f)).unwrap(),
-            ));
-        }
-    }
-    out
-}
-
 fn assert_same(a: &Path, b: &Path) {
     let (fa, fb) = (deterministic_files(a), deterministic_files(b));
     let names = |f: &[(String, Vec<u8>)]| f.iter().map(|x| x.0.clone()).collect::<Vec<_>>();

@@ -49,3 +49,36 @@ pub fn floats(v: &serde_json::Value) -> Vec<f64> {
         .map(|x| x.as_f64().expect("number"))
         .collect()
 }
+
+/// Every deterministic file of a result directory, as (relative path, bytes).
+pub fn deterministic_files(dir: &std::path::Path) -> Vec<(String, Vec<u8>)> {
+    let mut out = vec![(
+        "summary.csv".to_string(),
+        std::fs::read(dir.join("summary.csv")).unwrap(),
+    )];
+    let mut cells: Vec<_> = std::fs::read_dir(dir.join("cells"))
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .collect();
+    cells.sort();
+    for c in cells {
+        for f in [
+            "reward_log.csv",
+            "eval.csv",
+            "eval_episodes.csv",
+            "config.json",
+            "policy_classical.safetensors",
+            "policy_quantum.safetensors",
+        ] {
+            let p = c.join(f);
+            if p.exists() {
+                out.push((
+                    format!("{}/{f}", c.file_name().unwrap().to_string_lossy()),
+                    std::fs::read(p).unwrap(),
+                ));
+            }
+        }
+    }
+    out
+}
