@@ -8,20 +8,10 @@ use std::process::Command;
 use common::*;
 
 fn run_matrix(file: &str, out: &Path, extra: &[&str]) {
-    let f = manifest(file);
-    let mut args = vec![
-        "matrix",
-        f.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-        "--no-report",
-    ];
-    args.extend_from_slice(extra);
-    let o = cpsbench(&args);
+    let o = matrix_cmd(&manifest(file), out, extra);
     assert!(
         o.status.success(),
-        "matrix {args:?} failed:\n{}",
+        "matrix {file} {extra:?} failed:\n{}",
         stderr(&o)
     );
 }

@@ -9,16 +9,7 @@ use std::process::{Command, Output};
 use common::*;
 
 fn matrix(file: &Path, out: &Path, extra: &[&str]) -> Output {
-    let mut args = vec![
-        "matrix",
-        file.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-        "--no-report",
-    ];
-    args.extend_from_slice(extra);
-    cpsbench(&args)
+    matrix_cmd(file, out, extra)
 }
 
 fn ok(o: Output) -> Output {

@@ -82,3 +82,17 @@ pub fn deterministic_files(dir: &std::path::Path) -> Vec<(String, Vec<u8>)> {
     }
     out
 }
+
+/// Runs `cpsbench matrix FILE --out OUT --quiet --no-report EXTRA…`.
+pub fn matrix_cmd(file: &std::path::Path, out: &std::path::Path, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "matrix",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--no-report",
+    ];
+    args.extend_from_slice(extra);
+    cpsbench(&args)
+}
