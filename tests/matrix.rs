@@ -3,7 +3,6 @@
 
 mod common;
 use std::path::Path;
-use std::process::Command;
 
 use common::*;
 
@@ -75,19 +74,7 @@ fn resume_after_kill_recomputes_only_the_cells_in_flight() {
     run_matrix("tests/matrices/slow.toml", &full, &["--jobs", "1"]);
     let killed = d.path().join("killed");
     let f = manifest("tests/matrices/slow.toml");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_cpsbench"))
-        .args([
-            "matrix",
-            f.to_str().unwrap(),
-            "--out",
-            killed.to_str().unwrap(),
-            "--quiet",
-            "--no-report",
-            "--jobs",
-            "1",
-        ])
-        .spawn()
-        .unwrap();
+    let mut child = spawn_matrix(&f, &killed);
     // Wait until at least one cell has finished, then kill -9 mid-run.
     let cells = killed.join("cells");
     let start = std::time::Instant::now();

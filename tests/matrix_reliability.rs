@@ -4,7 +4,7 @@
 
 mod common;
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 
 use common::*;
 
@@ -103,16 +103,7 @@ fn a_second_run_on_the_same_out_refuses_and_names_the_holder() {
     let d = tmpdir();
     let out = d.path().join("out");
     let f = manifest("tests/matrices/slow.toml");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_cpsbench"))
-        .args([
-            "matrix",
-            f.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .args(["--quiet", "--no-report", "--jobs", "1"])
-        .spawn()
-        .unwrap();
+    let mut child = spawn_matrix(&f, &out);
     let lock = out.join(".lock");
     let start = std::time::Instant::now();
     while !std::fs::read_to_string(&lock).is_ok_and(|t| t.contains("\"pid\"")) {

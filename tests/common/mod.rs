@@ -96,3 +96,19 @@ pub fn matrix_cmd(file: &std::path::Path, out: &std::path::Path, extra: &[&str])
     args.extend_from_slice(extra);
     cpsbench(&args)
 }
+
+/// Starts `cpsbench matrix FILE --out OUT --quiet --no-report --jobs 1` in the
+/// background (for kill and concurrency tests).
+pub fn spawn_matrix(file: &std::path::Path, out: &std::path::Path) -> std::process::Child {
+    Command::new(env!("CARGO_BIN_EXE_cpsbench"))
+        .args([
+            "matrix",
+            file.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .args(["--quiet", "--no-report", "--jobs", "1"])
+        .env_remove("CPSBENCH_ENVS")
+        .spawn()
+        .expect("start cpsbench")
+}
