@@ -18,6 +18,7 @@
 //! - [`episode`]: the one episode loop, [`episode::Actor`] and [`episode::Observer`];
 //! - [`policy`]: the [`policy::Policy`] trait, the MLP and the VQC on our statevector simulator;
 //! - [`train`]: REINFORCE, its [`train::TrainConfig`] and the layered config resolver;
+//! - [`vector`]: a batch of envs stepped in lock-step across threads (the Python vector env);
 //! - [`eval`]: the evaluation protocol; [`matrix`]: benchmark matrices; [`report`]: tables
 //!   and plots; [`record`]: Rerun recordings.
 //!
@@ -46,3 +47,4 @@ pub mod report;
 pub mod results;
 pub mod rng;
 pub mod train;
+pub mod vector;

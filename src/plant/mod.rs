@@ -104,6 +104,9 @@ pub enum EnvError {
     /// A state vector of the wrong length or with non-finite values.
     #[error("invalid state: {0}")]
     BadState(String),
+    /// A horizon outside `1..=MAX_HORIZON`.
+    #[error("horizon must be between 1 and {max} steps, got {0}", max = spec::MAX_HORIZON)]
+    BadHorizon(usize),
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -139,6 +142,10 @@ pub struct Env {
     /// Whether any termination tests a body point (poses are then computed each step).
     needs_poses: bool,
     poses: Vec<[f64; 3]>,
+    /// Truncation horizon (the plant's, unless [`Env::set_horizon`] changed it).
+    horizon: usize,
+    /// Bounds of the delivered observation (see [`Env::observation_bounds`]).
+    obs_bounds: Vec<[f64; 2]>,
 }
 
 /// Wraps an angle into (−π, π].
@@ -146,6 +153,41 @@ pub fn wrap_angle(a: f64) -> f64 {
     use std::f64::consts::PI;
     let w = (a + PI).rem_euclid(2.0 * PI) - PI;
     if w == -PI { PI } else { w }
+}
+
+/// See [`Env::observation_bounds`]. Called after the channels were built, so
+/// the noise vectors are known to broadcast.
+fn observation_bounds(m: &PlantModel, noise: &NoiseConfig) -> Vec<[f64; 2]> {
+    let k = m.observations.len();
+    let per_dim = |v: &Option<Vec<f64>>| -> Option<Vec<f64>> {
+        v.as_ref()
+            .and_then(|v| crate::noise::broadcast(v, k, "").ok())
+    };
+    let obs_noise = per_dim(&noise.obs_noise)
+        .unwrap_or_else(|| m.observations.iter().map(|o| o.noise).collect());
+    let quant = per_dim(&noise.quantization).unwrap_or_else(|| vec![0.0; k]);
+    // Process noise kicks rates after the dynamics (and after a joint's speed
+    // clip): a reading of a kicked state is unbounded too.
+    let kicked: Vec<bool> = match &noise.process_noise {
+        Some(v) if v.len() == 1 => m
+            .states
+            .iter()
+            .map(|s| s.quantity.is_rate() && v[0] > 0.0)
+            .collect(),
+        Some(v) => m.states.iter().zip(v).map(|(_, x)| *x > 0.0).collect(),
+        None => m.states.iter().map(|s| s.process_noise > 0.0).collect(),
+    };
+    m.observations
+        .iter()
+        .enumerate()
+        .map(|(i, o)| {
+            if noise.sigma > 0.0 || obs_noise[i] > 0.0 || quant[i] > 0.0 || kicked[o.state] {
+                [f64::NEG_INFINITY, f64::INFINITY]
+            } else {
+                o.bounds
+            }
+        })
+        .collect()
 }
 
 /// What the noise and fault channels need to know about a plant.
@@ -189,7 +231,10 @@ impl Env {
             ),
         };
         let (n, k) = (m.states.len(), m.observations.len());
+        let obs_bounds = observation_bounds(m, noise);
         Ok(Env {
+            horizon: m.horizon,
+            obs_bounds,
             backend,
             dynamics,
             kinematics,
@@ -241,6 +286,27 @@ impl Env {
     /// Steps taken in the current episode.
     pub fn t(&self) -> usize {
         self.t
+    }
+    /// Truncation horizon in steps.
+    pub fn horizon(&self) -> usize {
+        self.horizon
+    }
+    /// Truncates episodes after `horizon` steps instead of the plant's own
+    /// horizon (from the next step on).
+    pub fn set_horizon(&mut self, horizon: usize) -> Result<(), EnvError> {
+        if !(1..=spec::MAX_HORIZON).contains(&horizon) {
+            return Err(EnvError::BadHorizon(horizon));
+        }
+        self.horizon = horizon;
+        Ok(())
+    }
+    /// `[low, high]` of every delivered observation dimension: the plant's
+    /// bounds on the noise-free reading, widened to ±∞ on each dimension that a
+    /// value-changing channel touches (v_t, σ, quantisation, process noise on the
+    /// state it reads), since those can carry a reading past any bound. Delay and dropout only repeat
+    /// readings, so they keep the bounds.
+    pub fn observation_bounds(&self) -> &[[f64; 2]] {
+        &self.obs_bounds
     }
     /// Actuator levels applied at the last step.
     pub fn last_levels(&self) -> &[f64] {
@@ -351,7 +417,7 @@ impl Env {
             self.dynamics.state(&mut self.scratch);
         }
         self.t += 1;
-        let truncated = self.t >= self.spec.model().horizon;
+        let truncated = self.t >= self.horizon;
         if self.scratch.iter().any(|v| !v.is_finite()) {
             // Keep the last finite state and observation; end the episode.
             self.status = Status::Done;

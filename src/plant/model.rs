@@ -356,6 +356,8 @@ pub struct Observation {
     /// Natural magnitude (VQC input normalisation), resolved: the file's
     /// `scale`, else 1 for cos/sin, else the state's scale, else 1.
     pub scale: f64,
+    /// `[low, high]` of the noise-free reading (±∞ where unbounded).
+    pub bounds: [f64; 2],
 }
 
 /// The signal a termination condition tests.
@@ -394,6 +396,8 @@ pub struct PlantModel {
     pub name: String,
     /// One-line summary.
     pub summary: String,
+    /// Gymnasium-style id (`CartPole-v1`), registered by the Python package as `cpsbench/<id>`.
+    pub id: String,
     /// Gravity (m/s², world frame, y up).
     pub gravity: [f64; 2],
     /// Control period (s).

@@ -285,8 +285,10 @@ impl RapierPlant {
             multibodies,
             shapes,
             rest_on,
+            pristine: None,
         };
         plant.sync_kinematics();
+        plant.pristine = Some(Box::new(plant.snapshot()));
         Ok(plant)
     }
 }

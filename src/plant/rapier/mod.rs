@@ -133,9 +133,53 @@ pub struct RapierPlant {
     shapes: Vec<SharedShape>,
     /// (body, surface) index pairs of `rest_on` bodies, set down at every reset.
     rest_on: Vec<(usize, usize)>,
+    /// The world as built, before any step: every reset starts from it.
+    pristine: Option<Box<Snapshot>>,
+}
+
+/// Everything in a rapier world that a step reads and writes besides the
+/// pipeline's scratch space: bodies, joints, contact and island caches.
+#[derive(Clone)]
+struct Snapshot {
+    islands: IslandManager,
+    broad_phase: DefaultBroadPhase,
+    narrow_phase: NarrowPhase,
+    bodies: RigidBodySet,
+    colliders: ColliderSet,
+    impulse_joints: ImpulseJointSet,
+    multibody_joints: MultibodyJointSet,
+    soft_bodies: SoftBodySet,
+    ccd: CCDSolver,
 }
 
 impl RapierPlant {
+    fn snapshot(&self) -> Snapshot {
+        Snapshot {
+            islands: self.islands.clone(),
+            broad_phase: self.broad_phase.clone(),
+            narrow_phase: self.narrow_phase.clone(),
+            bodies: self.bodies.clone(),
+            colliders: self.colliders.clone(),
+            impulse_joints: self.impulse_joints.clone(),
+            multibody_joints: self.multibody_joints.clone(),
+            soft_bodies: self.soft_bodies.clone(),
+            ccd: self.ccd.clone(),
+        }
+    }
+
+    fn restore(&mut self, s: &Snapshot) {
+        self.islands.clone_from(&s.islands);
+        self.broad_phase.clone_from(&s.broad_phase);
+        self.narrow_phase.clone_from(&s.narrow_phase);
+        self.bodies.clone_from(&s.bodies);
+        self.colliders.clone_from(&s.colliders);
+        self.impulse_joints.clone_from(&s.impulse_joints);
+        self.multibody_joints.clone_from(&s.multibody_joints);
+        self.soft_bodies.clone_from(&s.soft_bodies);
+        self.ccd.clone_from(&s.ccd);
+        self.pipeline = PhysicsPipeline::new();
+    }
+
     fn sync_kinematics(&mut self) {
         for mb in &self.multibodies {
             let m = self
@@ -192,7 +236,17 @@ impl RapierPlant {
     /// against gravity clear of the surface's bounding box and its shape is
     /// cast back along gravity onto the surface's shape; it is left touching it.
     /// A body with nothing under it stays where the state put it.
+    ///
+    /// The world is first restored to its state as built: rapier keeps
+    /// warm-start impulses, contact manifolds, sleep counters and the
+    /// multibodies' solver data from step to step, so without the restore an
+    /// episode would depend (by up to 1e-3 on ball-beam) on the episodes run
+    /// before it, and `reset(seed)` would not reproduce an episode.
     pub fn reset(&mut self, state: &[f64]) {
+        if let Some(p) = self.pristine.take() {
+            self.restore(&p);
+            self.pristine = Some(p);
+        }
         self.set_state(state);
         if self.rest_on.is_empty() {
             return;

@@ -22,6 +22,10 @@ pub struct PlantSection {
     pub name: String,
     /// One-line summary shown by `cpsbench plants`.
     pub summary: String,
+    /// Gymnasium-style id (`CartPole-v1`): the Python package registers the
+    /// plant as `cpsbench/<id>`. Default: the name in CamelCase with `-v0`.
+    #[serde(default)]
+    pub id: Option<Spanned<String>>,
     /// Gravity vector in m/s² (world frame, y up).
     pub gravity: [f64; 2],
     /// Control period in seconds: one `step` advances the plant by `dt`.
@@ -251,6 +255,10 @@ pub struct ObservationSpec {
     /// Natural magnitude (VQC input normalisation); defaults to the state's scale, or 1 for cos/sin.
     #[serde(default)]
     pub scale: Option<f64>,
+    /// `[low, high]` of the noise-free reading: the observation space's box
+    /// (Gymnasium's bounds). Default: `[-1, 1]` for cos/sin, else unbounded.
+    #[serde(default)]
+    pub bounds: Option<Spanned<[f64; 2]>>,
 }
 
 /// Where a termination signal is read.

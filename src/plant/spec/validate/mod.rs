@@ -91,6 +91,7 @@ pub(super) fn validate(f: &PlantFile, source: &str, text: &str) -> Result<PlantM
     Ok(PlantModel {
         name: p.name.clone(),
         summary: p.summary.clone(),
+        id: cx.plant_id(p)?,
         gravity: p.gravity,
         dt,
         substeps,
@@ -116,6 +117,39 @@ pub(super) fn validate(f: &PlantFile, source: &str, text: &str) -> Result<PlantM
 }
 
 impl Ctx<'_> {
+    /// `plant.id`: `Name-vN` (letters, digits, `_`, then a version), as
+    /// Gymnasium ids are; default: the name in CamelCase with `-v0`.
+    fn plant_id(&self, p: &PlantSection) -> Result<String, SpecError> {
+        let Some(id) = &p.id else {
+            let camel: String = p
+                .name
+                .split(|c: char| !c.is_ascii_alphanumeric())
+                .filter(|w| !w.is_empty())
+                .map(|w| {
+                    let mut c = w.chars();
+                    c.next()
+                        .map(|f| f.to_ascii_uppercase().to_string() + c.as_str())
+                        .unwrap_or_default()
+                })
+                .collect();
+            return Ok(format!("{camel}-v0"));
+        };
+        let s = id.get_ref();
+        let ok = s.rsplit_once("-v").is_some_and(|(name, v)| {
+            !name.is_empty()
+                && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+                && !v.is_empty()
+                && v.chars().all(|c| c.is_ascii_digit())
+        });
+        if !ok {
+            return Err(self.err(
+                id.span(),
+                format!("field `plant.id` must look like `CartPole-v1` (letters, digits or `_`, then `-v` and a version number), got `{s}`"),
+            ));
+        }
+        Ok(s.clone())
+    }
+
     /// `[plant]`: positive finite dt, at least one substep and one step.
     fn plant_section(&self, p: &PlantSection) -> Result<(f64, usize, usize), SpecError> {
         let dt = *p.dt.get_ref();

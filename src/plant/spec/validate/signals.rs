@@ -139,12 +139,32 @@ impl Ctx<'_> {
                 ObsFn::Cos | ObsFn::Sin => 1.0,
                 ObsFn::Identity => states[j].scale.unwrap_or(1.0),
             });
+            let bounds = match &o.bounds {
+                Some(b) => {
+                    let [lo, hi] = *b.get_ref();
+                    if lo >= hi {
+                        return Err(self.err(
+                            b.span(),
+                            format!(
+                                "field `bounds` of observation `{}` must be [low, high] with low < high, got [{lo}, {hi}]",
+                                o.name
+                            ),
+                        ));
+                    }
+                    [lo, hi]
+                }
+                None => match o.func {
+                    ObsFn::Cos | ObsFn::Sin => [-1.0, 1.0],
+                    ObsFn::Identity => [f64::NEG_INFINITY, f64::INFINITY],
+                },
+            };
             out.push(Observation {
                 name: o.name.clone(),
                 state: j,
                 func: o.func,
                 noise: o.noise,
                 scale,
+                bounds,
             });
         }
         Ok(out)

@@ -1,0 +1,136 @@
+"""Vector-env throughput, side by side: cpsbench (rapier and reference backends)
+against Gymnasium's CartPole-v1 with SyncVectorEnv and EnvPool's CartPole-v1.
+
+    target/python-venv/bin/python -m pip install envpool   # optional peer
+    target/python-venv/bin/python benches/python_vec.py    # writes results/python_vec/
+
+Every peer runs in this one process on the same machine, one after another,
+with the same pre-drawn random actions; each figure is environment steps per
+second (sub-env steps, autoresets included) over at least `--seconds` of
+stepping after a warm-up. Thread counts: cpsbench and EnvPool use every core
+(`os.cpu_count()`); SyncVectorEnv is single-threaded by design.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+import cpsbench
+
+
+def measure(make, n: int, seconds: float) -> float:
+    """Steps per second of the vector env `make()` with `n` sub-envs."""
+    envs = make()
+    rng = np.random.default_rng(0)
+    actions = rng.integers(0, 2, size=(1024, n))
+    envs.reset(seed=0)
+    for i in range(20):  # warm-up: caches, thread pools, first autoresets
+        envs.step(actions[i % 1024])
+    steps = 0
+    start = time.perf_counter()
+    while True:
+        for _ in range(50):
+            envs.step(actions[steps % 1024])
+            steps += 1
+        elapsed = time.perf_counter() - start
+        if elapsed >= seconds:
+            break
+    envs.close()
+    return steps * n / elapsed
+
+
+def peers(threads: int):
+    """(name, factory(n)) for every peer that is installed."""
+    out = [
+        ("cpsbench rapier", lambda n: lambda: cpsbench.make_vec("cartpole", n, "rapier", threads=threads)),
+        ("cpsbench reference", lambda n: lambda: cpsbench.make_vec("cartpole", n, "reference", threads=threads)),
+        (
+            "gymnasium SyncVectorEnv",
+            lambda n: lambda: gym.make_vec("CartPole-v1", num_envs=n, vectorization_mode="sync"),
+        ),
+    ]
+    try:
+        import envpool
+
+        out.append(
+            (
+                "envpool",
+                lambda n: lambda: envpool.make_gymnasium(
+                    "CartPole-v1", num_envs=n, batch_size=n, num_threads=min(threads, n)
+                ),
+            )
+        )
+    except ImportError:
+        print("envpool is not installed: its column is left out (pip install envpool)", file=sys.stderr)
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--sizes", default="1,16,64,256", help="numbers of sub-envs, comma-separated")
+    ap.add_argument("--seconds", type=float, default=2.0, help="stepping time per measurement")
+    ap.add_argument("--out", default="results/python_vec", help="folder for table.md, steps_per_second.csv, meta.json")
+    a = ap.parse_args()
+    sizes = [int(s) for s in a.sizes.split(",")]
+    threads = os.cpu_count() or 1
+    table: dict[str, dict[int, float]] = {}
+    for name, factory in peers(threads):
+        table[name] = {}
+        for n in sizes:
+            sps = measure(factory(n), n, a.seconds)
+            table[name][n] = sps
+            print(f"{name:>24}  n={n:<4} {sps:>12,.0f} steps/s", flush=True)
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    with (out / "steps_per_second.csv").open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["peer", *[f"n={n}" for n in sizes]])
+        for name, row in table.items():
+            w.writerow([name, *[f"{row[n]:.0f}" for n in sizes]])
+    base = table["cpsbench rapier"]
+    lines = ["| vector env (CartPole, random actions) | " + " | ".join(f"{n} envs" for n in sizes) + " |"]
+    lines.append("|---|" + "--:|" * len(sizes))
+    for name, row in table.items():
+        lines.append(f"| {name} | " + " | ".join(f"{row[n]:,.0f}" for n in sizes) + " |")
+    for peer in ("gymnasium SyncVectorEnv", "envpool"):
+        if peer in table:
+            lines.append(
+                f"| cpsbench rapier ÷ {peer} | "
+                + " | ".join(f"{base[n] / table[peer][n]:.2f}×" for n in sizes)
+                + " |"
+            )
+    md = "\n".join(lines) + "\n"
+    (out / "table.md").write_text(md)
+    meta = {
+        "command": "python benches/python_vec.py " + " ".join(sys.argv[1:]),
+        "cpu_count": threads,
+        "machine": platform.machine(),
+        "python": platform.python_version(),
+        "gymnasium": gym.__version__,
+        "numpy": np.__version__,
+        "cpsbench": cpsbench.__version__,
+        "seconds_per_measurement": a.seconds,
+    }
+    try:
+        import envpool
+
+        meta["envpool"] = envpool.__version__
+    except ImportError:
+        pass
+    (out / "meta.json").write_text(json.dumps(meta, indent=2) + "\n")
+    print()
+    print(md)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,53 @@
+"""cpsbench: rigid-body CPS plants (rapier2d) as Gymnasium environments.
+
+>>> import gymnasium, cpsbench
+>>> env = gymnasium.make("cpsbench/CartPole-v1", sigma=0.05)
+>>> obs, info = env.reset(seed=0)
+
+Importing the package registers every built-in plant as ``cpsbench/<Id>``
+(``cpsbench.ids()`` lists them); :func:`make` and :func:`make_vec` also take a
+path to your own plant ``.toml`` file.
+"""
+
+from __future__ import annotations
+
+import gymnasium
+
+from . import _native
+from ._native import __version__, builtin_plants, episode_seed, plant_info
+from .env import CpsbenchEnv, make
+from .vector import CpsbenchVectorEnv, make_vec
+
+__all__ = [
+    "CpsbenchEnv",
+    "CpsbenchVectorEnv",
+    "__version__",
+    "builtin_plants",
+    "episode_seed",
+    "ids",
+    "make",
+    "make_vec",
+    "plant_info",
+]
+
+
+def ids() -> dict[str, str]:
+    """Gymnasium id (``cpsbench/CartPole-v1``) -> plant name, for every built-in plant."""
+    return {f"cpsbench/{_native.plant_info(p)['id']}": p for p in _native.builtin_plants()}
+
+
+def _register() -> None:
+    for env_id, plant in ids().items():
+        if env_id in gymnasium.registry:
+            continue
+        # No max_episode_steps: the env truncates at its own horizon (the
+        # `horizon` option), so no TimeLimit wrapper second-guesses it.
+        gymnasium.register(
+            id=env_id,
+            entry_point="cpsbench.env:CpsbenchEnv",
+            vector_entry_point="cpsbench.vector:CpsbenchVectorEnv",
+            kwargs={"plant": plant},
+        )
+
+
+_register()

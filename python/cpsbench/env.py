@@ -1,0 +1,168 @@
+"""`CpsbenchEnv`: a cpsbench plant as a Gymnasium environment."""
+
+from __future__ import annotations
+
+from os import PathLike
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from . import _native, _options
+
+#: Largest seed the Rust side takes (seeds are u64; Gymnasium's are non-negative ints).
+MAX_SEED = 2**64 - 1
+
+
+def observation_space(bounds: list[tuple[float, float]]) -> spaces.Box:
+    """A float32 `Box` from per-dimension `[low, high]` pairs.
+
+    Unbounded dimensions get float32's largest magnitude, as Gymnasium's own
+    classic-control envs write them (an infinite bound makes ``check_env`` warn).
+    """
+    big = np.finfo(np.float32).max
+    b = np.clip(np.asarray(bounds, dtype=np.float64).reshape(-1, 2), -big, big)
+    return spaces.Box(
+        low=b[:, 0].astype(np.float32), high=b[:, 1].astype(np.float32), dtype=np.float32
+    )
+
+
+def check_seed(seed: Any) -> int:
+    """A seed as cpsbench takes it: a whole number in [0, 2**64)."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed <= MAX_SEED:
+        raise ValueError(f"seed: expected a whole number in [0, 2**64), got {seed!r}")
+    return int(seed)
+
+
+class CpsbenchEnv(gym.Env):
+    """A cpsbench plant (rapier2d rigid bodies, or its closed-form reference) with
+    the paper's process noise w_t and measurement noise v_t, plus CPS faults.
+
+    Args:
+        plant: a built-in plant name (``"cartpole"``) or a path to a plant ``.toml`` file.
+        backend: ``"rapier"`` (default) or ``"reference"`` (closed-form, where the plant has one).
+        horizon: steps before truncation (default: the plant file's horizon).
+        record: a path; every episode is written to this Rerun ``.rrd`` file on ``close()``
+            (the same recording ``cpsbench rollout --record`` writes).
+        sigma, process_noise, obs_noise, sensor_delay, quantization, sensor_dropout,
+        actuator_dropout, dropout_fallback, actuator_saturation: noise and faults, as the
+            command line's flags (``cpsbench rollout --help``).
+
+    Seeding: ``reset(seed=s)`` starts a run whose episode ``e`` is ``cpsbench rollout
+    --seed s`` episode ``e``; ``reset()`` continues the run; the first ``reset()`` without
+    any seed draws ``s`` from ``np_random`` (OS entropy), as Gymnasium does.
+
+    ``info`` carries ``state`` (the true, noise-free x_t, float64), ``applied_action``
+    (after actuator faults), ``levels`` (actuator levels applied), ``t`` and ``diverged``.
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(
+        self,
+        plant: str | PathLike = "cartpole",
+        backend: str = "rapier",
+        *,
+        horizon: int | None = None,
+        record: str | PathLike | None = None,
+        render_mode: str | None = None,
+        **noise: Any,
+    ) -> None:
+        if render_mode is not None:
+            raise ValueError(f"render_mode: cpsbench envs do not render ({render_mode!r}); use record=")
+        plant = str(plant)
+        self.plant_info = _native.plant_info(plant)
+        self._native = _native.NativeEnv(
+            plant,
+            backend,
+            _options.noise_json(noise),
+            _options.horizon(horizon),
+            None if record is None else str(record),
+        )
+        self.observation_space = observation_space(self._native.observation_bounds())
+        self.action_space = spaces.Discrete(self._native.num_actions())
+        self.metadata = {
+            "render_modes": [],
+            "render_fps": 1.0 / self.plant_info["dt"],
+            "plant": self.plant_info["name"],
+            "backend": backend,
+        }
+        self.render_mode = None
+        self._run_seed: int | None = None
+        self._episodes = 0
+        self._running = False
+
+    @property
+    def horizon(self) -> int:
+        """Steps before truncation."""
+        return self._native.horizon()
+
+    def _info(self, seed: int | None = None) -> dict[str, Any]:
+        info = {
+            "state": self._native.state(),
+            "applied_action": self._native.applied_action(),
+            "levels": self._native.levels(),
+            "t": self._native.t(),
+        }
+        if seed is not None:
+            info["episode_seed"] = seed
+        return info
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        """Starts an episode. ``options={"state": x0}`` starts from the given true state."""
+        if seed is not None:
+            seed = check_seed(seed)
+        super().reset(seed=seed)
+        if seed is not None:
+            self._run_seed, self._episodes = seed, 0
+        elif self._run_seed is None:
+            self._run_seed, self._episodes = int(self.np_random.integers(0, 2**63)), 0
+        episode = _native.episode_seed(self._run_seed, self._episodes)
+        self._episodes += 1
+        state = None
+        if options:
+            unknown = set(options) - {"state"}
+            if unknown:
+                raise ValueError(f"options: unknown keys {sorted(unknown)}; reset takes 'state'")
+            state = [float(x) for x in np.asarray(options["state"], dtype=np.float64).ravel()]
+        obs = self._native.reset(episode, state)
+        self._running = True
+        info = self._info(episode)
+        info["diverged"] = False
+        return obs, info
+
+    def step(self, action):
+        """Applies one action; returns ``(obs, reward, terminated, truncated, info)``."""
+        if not self._running:
+            raise gym.error.ResetNeeded(
+                "cpsbench: call reset() before step() (and again after the episode ended)"
+            )
+        if isinstance(action, np.ndarray) and action.shape == ():
+            action = action.item()
+        if isinstance(action, bool) or not isinstance(action, (int, np.integer)):
+            raise gym.error.InvalidAction(
+                f"action must be an integer in 0..{self.action_space.n}, got {action!r}"
+            )
+        obs, reward, terminated, truncated, diverged = self._native.step(int(action))
+        if terminated or truncated:
+            self._running = False
+        info = self._info()
+        info["diverged"] = diverged
+        return obs, reward, terminated, truncated, info
+
+    def close(self) -> None:
+        """Writes the recording, if one was asked for."""
+        native = getattr(self, "_native", None)
+        if native is not None:
+            native.close()
+        super().close()
+
+
+def make(plant: str | PathLike = "cartpole", backend: str = "rapier", **options: Any) -> CpsbenchEnv:
+    """A cpsbench env for a plant name or a path to a plant `.toml` file.
+
+    Unlike ``gymnasium.make`` it adds no wrappers. ``options`` are those of
+    :class:`CpsbenchEnv` (noise, faults, ``horizon``, ``record``).
+    """
+    return CpsbenchEnv(plant, backend, **options)

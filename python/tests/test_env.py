@@ -1,0 +1,221 @@
+"""The Gymnasium env: registration, check_env, seeding, info, options and errors."""
+
+from __future__ import annotations
+
+import csv
+import subprocess
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import cpsbench
+from conftest import plants_and_backends
+
+
+def test_every_builtin_plant_is_registered_and_makes():
+    ids = cpsbench.ids()
+    assert "cpsbench/CartPole-v1" in ids and ids["cpsbench/CartPole-v1"] == "cartpole"
+    assert len(ids) == len(cpsbench.builtin_plants())
+    for env_id in ids:
+        env = gym.make(env_id)
+        obs, info = env.reset(seed=0)
+        assert obs.dtype == np.float32 and obs.shape == env.observation_space.shape
+        assert isinstance(env.action_space, gym.spaces.Discrete)
+        env.close()
+
+
+@pytest.mark.parametrize("plant,backend", plants_and_backends())
+def test_check_env_passes_without_warnings(plant, backend):
+    env = cpsbench.make(plant, backend)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env, skip_render_check=True)
+    assert [str(w.message) for w in caught] == []
+
+
+@pytest.mark.parametrize("plant,backend", plants_and_backends())
+def test_observations_stay_inside_the_space_under_random_actions(plant, backend):
+    env = cpsbench.make(plant, backend)
+    env.action_space.seed(3)
+    obs, _ = env.reset(seed=3)
+    for _ in range(1500):
+        assert env.observation_space.contains(obs), (plant, obs)
+        obs, r, term, trunc, _ = env.step(env.action_space.sample())
+        assert np.isfinite(r)
+        if term or trunc:
+            obs, _ = env.reset()
+
+
+def test_gymnasium_make_passes_options_and_noise_widens_the_space():
+    env = gym.make("cpsbench/CartPole-v1", sigma=0.05, horizon=20)
+    assert env.unwrapped.horizon == 20
+    big = np.finfo(np.float32).max
+    assert np.all(env.observation_space.high == big), "σ > 0 can carry any reading past a bound"
+    plain = gym.make("cpsbench/CartPole-v1")
+    assert plain.observation_space.high[0] == np.float32(4.8)
+    obs, info = env.reset(seed=1)
+    assert not np.allclose(obs, info["state"].astype(np.float32)), "σ noise is applied"
+    steps = 0
+    while True:
+        obs, _, term, trunc, _ = env.step(0 if steps % 2 else 1)
+        steps += 1
+        if term or trunc:
+            break
+    assert trunc and steps == 20
+
+
+def test_same_seed_same_episode_and_reset_without_seed_continues():
+    env = cpsbench.make("double-cartpole")
+
+    def run(seed=None):
+        obs, info = env.reset(seed=seed)
+        out = [obs]
+        for t in range(30):
+            obs, _, term, trunc, _ = env.step(t % 3)
+            out.append(obs)
+            if term or trunc:
+                break
+        return np.concatenate(out), info["episode_seed"]
+
+    a, sa = run(5)
+    b, sb = run()
+    c, sc = run()
+    a2, sa2 = run(5)
+    b2, _ = run()
+    np.testing.assert_array_equal(a, a2)
+    np.testing.assert_array_equal(b, b2)
+    assert sa == sa2 and len({sa, sb, sc}) == 3
+    assert not np.array_equal(a, b)
+    assert sa == cpsbench.episode_seed(5, 0) and sb == cpsbench.episode_seed(5, 1)
+
+
+def test_info_has_the_true_state_and_the_applied_action_after_faults():
+    env = cpsbench.make("cartpole", actuator_dropout=1.0)
+    _, info = env.reset(seed=0)
+    assert info["state"].dtype == np.float64 and info["state"].shape == (4,)
+    _, _, _, _, info = env.step(1)
+    # Every command is dropped; CartPole has no zero-force action, so the
+    # fallback is action 0 (push left).
+    assert info["applied_action"] == 0 and info["levels"][0] == -10.0
+    assert info["t"] == 1 and info["diverged"] is False
+
+
+def test_reset_from_a_given_state():
+    env = cpsbench.make("cartpole")
+    obs, info = env.reset(seed=0, options={"state": [0.1, 0.0, -0.05, 0.0]})
+    # rapier holds the state in f32
+    np.testing.assert_allclose(info["state"], [0.1, 0.0, -0.05, 0.0], rtol=0, atol=1e-8)
+    with pytest.raises(ValueError, match="expected 4 values"):
+        env.reset(options={"state": [0.1]})
+    with pytest.raises(ValueError, match="finite"):
+        env.reset(options={"state": [np.nan, 0, 0, 0]})
+    with pytest.raises(ValueError, match="unknown keys"):
+        env.reset(options={"x0": [0, 0, 0, 0]})
+
+
+def test_a_user_plant_file_by_path(tmp_path):
+    from conftest import REPO
+
+    src = (REPO / "envs" / "cartpole.toml").read_text()
+    path = tmp_path / "my-cartpole.toml"
+    path.write_text(src.replace('name = "cartpole"', 'name = "my-cartpole"').replace("horizon = 500", "horizon = 7"))
+    env = cpsbench.make(str(path))
+    assert env.horizon == 7 and env.plant_info["name"] == "my-cartpole"
+    env.reset(seed=0)
+    for _ in range(7):
+        *_, term, trunc, _ = env.step(0)
+    assert trunc or term
+
+
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        ({"sigma": float("nan")}, "sigma: must be a finite number"),
+        ({"sigma": -0.1}, "sigma"),
+        ({"sigma": "big"}, "sigma: expected a number"),
+        ({"sensor_delay": -1}, "sensor_delay"),
+        ({"sensor_delay": 10**9}, "sensor_delay"),
+        ({"process_noise": [0.1, 0.2, 0.3]}, "process_noise"),
+        ({"obs_noise": [float("inf")]}, "obs_noise: must be a finite number"),
+        ({"sensor_dropout": 1.5}, "sensor_dropout"),
+        ({"dropout_fallback": "random"}, "dropout_fallback"),
+        ({"horizon": 0}, "horizon"),
+        ({"horizon": 10**12}, "horizon"),
+        ({"noize": 0.1}, "unknown option 'noize'"),
+        ({"backend": "mujoco"}, "backend: `mujoco` is not a backend"),
+    ],
+)
+def test_bad_options_are_clear_errors(kwargs, match):
+    with pytest.raises((ValueError, TypeError), match=match):
+        cpsbench.make("cartpole", **kwargs)
+
+
+def test_bad_plants_are_clear_errors(tmp_path):
+    with pytest.raises(ValueError, match="unknown plant `nope`; available plants"):
+        cpsbench.make("nope")
+    with pytest.raises(ValueError, match="does not exist"):
+        cpsbench.make(str(tmp_path / "missing.toml"))
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[plant]\nname = "bad"\n')
+    with pytest.raises(ValueError, match="bad.toml"):
+        cpsbench.make(str(bad))
+    with pytest.raises(ValueError, match="no reference model"):
+        cpsbench.make("quadrotor-2d", "reference")
+
+
+def test_bad_actions_and_order():
+    env = cpsbench.make("cartpole")
+    with pytest.raises(gym.error.ResetNeeded):
+        env.step(0)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="out of range"):
+        env.step(2)
+    with pytest.raises(ValueError, match="out of range"):
+        env.step(-1)
+    with pytest.raises(gym.error.InvalidAction):
+        env.step(0.5)
+    with pytest.raises(gym.error.InvalidAction):
+        env.step(True)
+    env.step(np.int64(1))
+    env.step(np.array(0))
+    while True:
+        *_, term, trunc, _ = env.step(1)
+        if term or trunc:
+            break
+    with pytest.raises(gym.error.ResetNeeded):
+        env.step(0)
+    with pytest.raises(ValueError, match="seed"):
+        env.reset(seed=-1)
+
+
+def test_an_episode_equals_the_command_line_rollout(tmp_path, cpsbench_bin):
+    """The same plant, seed, faults and actions give the same numbers as `cpsbench rollout`."""
+    actions = [(t * 5 + 1) % 3 % 2 for t in range(80)]
+    script = tmp_path / "actions.txt"
+    script.write_text("\n".join(map(str, actions)) + "\n")
+    dump = tmp_path / "dump.csv"
+    subprocess.run(
+        [
+            str(cpsbench_bin), "rollout", "--plant", "cartpole", "--policy", f"scripted:{script}",
+            "--seed", "11", "--episodes", "1", "--noise", "0.03", "--sensor-delay", "1",
+            "--dump", str(dump),
+        ],
+        check=True,
+        capture_output=True,
+    )
+    rows = list(csv.DictReader(dump.open()))
+    env = cpsbench.make("cartpole", sigma=0.03, sensor_delay=1)
+    obs, info = env.reset(seed=11)
+    names = env.plant_info["obs_names"]
+    states = env.plant_info["state_names"]
+    for t, row in enumerate(rows):
+        np.testing.assert_array_equal(obs, np.array([float(row[f"obs_{n}"]) for n in names], dtype=np.float32))
+        np.testing.assert_array_equal(info["state"], [float(row[f"true_{n}"]) for n in states])
+        if t == len(rows) - 1:
+            break
+        obs, reward, term, trunc, info = env.step(actions[t])
+        nxt = rows[t + 1]
+        assert reward == float(nxt["reward"]) and term == (nxt["terminated"] == "true")

@@ -1,0 +1,430 @@
+//! A batch of independent [`Env`]s stepped together, across threads.
+//!
+//! This is the engine behind the Python package's vector env: one call steps
+//! every sub-env, so a caller pays one crossing into Rust (and one release of
+//! Python's GIL) per batch instead of one per env.
+//!
+//! Semantics are Gymnasium's `VectorEnv` with autoreset mode `NEXT_STEP`: a
+//! sub-env whose episode ended is reset by the *next* `step` call, which
+//! ignores that sub-env's action and returns its first observation with reward
+//! 0 and both flags false.
+//!
+//! Seeding follows `cpsbench rollout`: a sub-env given base seed `s` runs
+//! episode `e` from [`episode_seed`]`(s, e)`, so sub-env `i` of a vector env
+//! reset with seeds `[s₀, s₁, …]` replays `cpsbench rollout --seed sᵢ` episode
+//! for episode. Each sub-env owns all of its random streams and the threads
+//! only partition the sub-envs, so results never depend on the thread count.
+
+use rayon::prelude::*;
+
+use crate::episode::episode_seed;
+use crate::plant::{Env, EnvError};
+
+/// One sub-env and its bookkeeping.
+struct Slot {
+    env: Env,
+    /// Base seed of the current seeding (see the module docs).
+    base_seed: u64,
+    /// Episodes started since the last seeding (the current one included).
+    episodes: u64,
+    /// The last step ended the episode: the next step resets.
+    ended: bool,
+}
+
+/// Errors from using a [`VecEnv`] out of contract.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum VecEnvError {
+    /// No sub-envs.
+    #[error("a vector env needs at least one sub-env")]
+    Empty,
+    /// A seeds or actions slice whose length is not the number of sub-envs.
+    #[error("{what}: expected {expected} values (one per sub-env), got {got}")]
+    Length {
+        /// `seeds` or `actions`.
+        what: &'static str,
+        /// The number of sub-envs.
+        expected: usize,
+        /// The length given.
+        got: usize,
+    },
+    /// An action outside `0..num_actions`.
+    #[error("actions[{index}] = {action} is out of range: this plant has {num_actions} actions")]
+    Action {
+        /// The sub-env.
+        index: usize,
+        /// The action given.
+        action: i64,
+        /// The number of actions.
+        num_actions: usize,
+    },
+    /// Sub-envs of different plants or shapes.
+    #[error("sub-env {0} has a different observation or action space than sub-env 0")]
+    Mismatch(usize),
+    /// `step` before the first `reset`.
+    #[error("step called before reset")]
+    NotReset,
+    /// A sub-env refused a call.
+    #[error("sub-env {index}: {source}")]
+    Env {
+        /// The sub-env.
+        index: usize,
+        /// Its error.
+        source: EnvError,
+    },
+}
+
+/// A batch of envs of one plant, stepped in lock-step (see the module docs).
+pub struct VecEnv {
+    slots: Vec<Slot>,
+    pool: Option<rayon::ThreadPool>,
+    obs_dim: usize,
+    num_actions: usize,
+    state_dim: usize,
+    reset_done: bool,
+    /// Outputs of the last call, sub-env-major.
+    obs: Vec<f64>,
+    rewards: Vec<f64>,
+    terminated: Vec<bool>,
+    truncated: Vec<bool>,
+    diverged: Vec<bool>,
+}
+
+/// One thread's share of a call: its first chunk index, its slots, their
+/// observation rows and their outputs.
+type Share<'a> = (usize, ((&'a mut [Slot], &'a mut [f64]), &'a mut [Out]));
+
+/// What one sub-env produced in one call.
+#[derive(Default, Clone, Copy)]
+struct Out {
+    reward: f64,
+    terminated: bool,
+    truncated: bool,
+    diverged: bool,
+}
+
+impl VecEnv {
+    /// Wraps `envs` (all of one plant); `threads` worker threads step them
+    /// (1 = the calling thread only; more are capped at the number of envs).
+    pub fn new(envs: Vec<Env>, threads: usize) -> Result<Self, VecEnvError> {
+        let first = envs.first().ok_or(VecEnvError::Empty)?;
+        let (obs_dim, num_actions) = (first.obs_dim(), first.num_actions());
+        let state_dim = first.true_state().len();
+        if let Some(i) = envs.iter().position(|e| {
+            e.obs_dim() != obs_dim
+                || e.num_actions() != num_actions
+                || e.true_state().len() != state_dim
+        }) {
+            return Err(VecEnvError::Mismatch(i));
+        }
+        let n = envs.len();
+        let threads = threads.clamp(1, n);
+        // A pool that cannot be built (no threads left on the machine) only costs speed.
+        let pool = (threads > 1)
+            .then(|| {
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .thread_name(|i| format!("cpsbench-vec-{i}"))
+                    .build()
+                    .ok()
+            })
+            .flatten();
+        Ok(VecEnv {
+            slots: envs
+                .into_iter()
+                .map(|env| Slot {
+                    env,
+                    base_seed: 0,
+                    episodes: 0,
+                    ended: false,
+                })
+                .collect(),
+            pool,
+            obs_dim,
+            num_actions,
+            state_dim,
+            reset_done: false,
+            obs: vec![0.0; n * obs_dim],
+            rewards: vec![0.0; n],
+            terminated: vec![false; n],
+            truncated: vec![false; n],
+            diverged: vec![false; n],
+        })
+    }
+
+    /// Number of sub-envs.
+    pub fn len(&self) -> usize {
+        self.slots.len()
+    }
+    /// Always false: a vector env has at least one sub-env.
+    pub fn is_empty(&self) -> bool {
+        self.slots.is_empty()
+    }
+    /// Worker threads stepping the sub-envs.
+    pub fn threads(&self) -> usize {
+        self.pool.as_ref().map_or(1, |p| p.current_num_threads())
+    }
+    /// Observation dimension of every sub-env.
+    pub fn obs_dim(&self) -> usize {
+        self.obs_dim
+    }
+    /// Number of discrete actions of every sub-env.
+    pub fn num_actions(&self) -> usize {
+        self.num_actions
+    }
+    /// Sub-env `i`.
+    pub fn env(&self, i: usize) -> &Env {
+        &self.slots[i].env
+    }
+
+    /// Resets every sub-env: with `seeds`, sub-env `i` starts a new seeding
+    /// from `seeds[i]`; without, each continues its episode sequence.
+    pub fn reset(&mut self, seeds: Option<&[u64]>) -> Result<&[f64], VecEnvError> {
+        if let Some(s) = seeds {
+            self.check_len("seeds", s.len())?;
+            for (slot, &seed) in self.slots.iter_mut().zip(s) {
+                slot.base_seed = seed;
+                slot.episodes = 0;
+            }
+        }
+        self.run(|slot, _| {
+            start(slot);
+            Ok(Out::default())
+        })?;
+        self.reset_done = true;
+        Ok(&self.obs)
+    }
+
+    /// Steps every sub-env with its action (autoreset `NEXT_STEP`: a sub-env
+    /// whose episode ended at the previous call is reset instead).
+    ///
+    /// All actions are checked before any sub-env moves, so a bad action
+    /// leaves the batch as it was.
+    pub fn step(&mut self, actions: &[i64]) -> Result<(), VecEnvError> {
+        if !self.reset_done {
+            return Err(VecEnvError::NotReset);
+        }
+        self.check_len("actions", actions.len())?;
+        let num_actions = self.num_actions;
+        if let Some((index, &action)) = actions
+            .iter()
+            .enumerate()
+            .find(|&(_, &a)| a < 0 || a as u64 >= num_actions as u64)
+        {
+            return Err(VecEnvError::Action {
+                index,
+                action,
+                num_actions,
+            });
+        }
+        self.run(|slot, i| {
+            if slot.ended {
+                start(slot);
+                return Ok(Out::default());
+            }
+            let st = slot
+                .env
+                .step(actions[i] as usize)
+                .map_err(|source| VecEnvError::Env { index: i, source })?;
+            slot.ended = st.terminated || st.truncated;
+            Ok(Out {
+                reward: st.reward,
+                terminated: st.terminated,
+                truncated: st.truncated,
+                diverged: st.diverged,
+            })
+        })
+    }
+
+    /// Observations of the last call, `[len × obs_dim]` row-major.
+    pub fn obs(&self) -> &[f64] {
+        &self.obs
+    }
+    /// Rewards of the last step (0 for sub-envs that were reset).
+    pub fn rewards(&self) -> &[f64] {
+        &self.rewards
+    }
+    /// Terminated flags of the last step.
+    pub fn terminated(&self) -> &[bool] {
+        &self.terminated
+    }
+    /// Truncated flags of the last step.
+    pub fn truncated(&self) -> &[bool] {
+        &self.truncated
+    }
+    /// Which sub-envs' states became non-finite at the last step.
+    pub fn diverged(&self) -> &[bool] {
+        &self.diverged
+    }
+    /// True states of every sub-env, `[len × state_dim]` row-major.
+    pub fn states(&self) -> Vec<f64> {
+        let mut out = Vec::with_capacity(self.len() * self.state_dim);
+        for s in &self.slots {
+            out.extend_from_slice(s.env.true_state());
+        }
+        out
+    }
+    /// The action each sub-env actually applied at the last step (after actuator faults).
+    pub fn applied_actions(&self) -> Vec<usize> {
+        self.slots
+            .iter()
+            .map(|s| s.env.last_applied_action())
+            .collect()
+    }
+    /// Dimension of each sub-env's true state.
+    pub fn state_dim(&self) -> usize {
+        self.state_dim
+    }
+
+    fn check_len(&self, what: &'static str, got: usize) -> Result<(), VecEnvError> {
+        if got != self.len() {
+            return Err(VecEnvError::Length {
+                what,
+                expected: self.len(),
+                got,
+            });
+        }
+        Ok(())
+    }
+
+    /// Applies `f` to every slot (with its index), writing each slot's
+    /// observation and outputs into its own rows: contiguous chunks, one per
+    /// thread, so no two threads touch the same sub-env or row.
+    fn run<F>(&mut self, f: F) -> Result<(), VecEnvError>
+    where
+        F: Fn(&mut Slot, usize) -> Result<Out, VecEnvError> + Sync,
+    {
+        let k = self.obs_dim;
+        let n = self.slots.len();
+        let chunk = n.div_ceil(self.threads());
+        let mut outs = vec![Out::default(); n];
+        let work = |(c, ((slots, obs), outs)): Share| {
+            for (j, ((slot, y), out)) in slots
+                .iter_mut()
+                .zip(obs.chunks_mut(k))
+                .zip(outs.iter_mut())
+                .enumerate()
+            {
+                *out = f(slot, c * chunk + j)?;
+                y.copy_from_slice(slot.env.obs());
+            }
+            Ok(())
+        };
+        let slots = &mut self.slots;
+        let obs = &mut self.obs;
+        let result: Result<(), VecEnvError> = match &self.pool {
+            None => work((
+                0,
+                ((slots.as_mut_slice(), obs.as_mut_slice()), &mut outs[..]),
+            )),
+            Some(pool) => pool.install(|| {
+                slots
+                    .par_chunks_mut(chunk)
+                    .zip(obs.par_chunks_mut(chunk * k))
+                    .zip(outs.par_chunks_mut(chunk))
+                    .enumerate()
+                    .try_for_each(work)
+            }),
+        };
+        result?;
+        for (i, o) in outs.iter().enumerate() {
+            self.rewards[i] = o.reward;
+            self.terminated[i] = o.terminated;
+            self.truncated[i] = o.truncated;
+            self.diverged[i] = o.diverged;
+        }
+        Ok(())
+    }
+}
+
+/// Starts the slot's next episode of its current seeding.
+fn start(slot: &mut Slot) {
+    slot.env.reset(episode_seed(slot.base_seed, slot.episodes));
+    slot.episodes += 1;
+    slot.ended = false;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::plant::Backend;
+
+    fn batch(n: usize, threads: usize) -> VecEnv {
+        let envs = (0..n)
+            .map(|_| Env::open("cartpole", Backend::Rapier).unwrap())
+            .collect();
+        VecEnv::new(envs, threads).unwrap()
+    }
+
+    /// A fixed action schedule over several episodes, returning everything observed.
+    fn trace(v: &mut VecEnv, steps: usize) -> Vec<f64> {
+        let seeds: Vec<u64> = (0..v.len() as u64).map(|i| 7 + i).collect();
+        let mut all = v.reset(Some(&seeds)).unwrap().to_vec();
+        for t in 0..steps {
+            let a: Vec<i64> = (0..v.len())
+                .map(|i| ((t * 7 + i * 3) % 5 % 2) as i64)
+                .collect();
+            v.step(&a).unwrap();
+            all.extend_from_slice(v.obs());
+            all.extend_from_slice(v.rewards());
+            all.extend(v.terminated().iter().map(|&b| b as u8 as f64));
+        }
+        all
+    }
+
+    #[test]
+    fn results_do_not_depend_on_the_thread_count() {
+        let one = trace(&mut batch(5, 1), 120);
+        let two = trace(&mut batch(5, 2), 120);
+        let five = trace(&mut batch(5, 8), 120);
+        assert_eq!(one, two);
+        assert_eq!(one, five);
+    }
+
+    #[test]
+    fn sub_env_replays_a_single_env_with_the_rollout_seeds_and_resets_next_step() {
+        let mut v = batch(3, 2);
+        v.reset(Some(&[10, 11, 12])).unwrap();
+        let mut single = Env::open("cartpole", Backend::Rapier).unwrap();
+        let mut y = single.reset(episode_seed(11, 0));
+        assert_eq!(&v.obs()[4..8], &y[..]);
+        let mut episode = 0;
+        let mut was_over = false;
+        for _ in 0..200 {
+            v.step(&[1, 1, 1]).unwrap();
+            if was_over {
+                episode += 1;
+                y = single.reset(episode_seed(11, episode));
+                assert_eq!(v.rewards()[1], 0.0, "the reset step has reward 0");
+                assert!(!v.terminated()[1] && !v.truncated()[1]);
+            } else {
+                let st = single.step(1).unwrap();
+                y = st.obs;
+                assert_eq!(v.rewards()[1], st.reward);
+                assert_eq!(v.terminated()[1], st.terminated);
+            }
+            assert_eq!(&v.obs()[4..8], &y[..]);
+            was_over = v.terminated()[1] || v.truncated()[1];
+        }
+        assert!(episode >= 3, "pushing right ends episodes quickly");
+    }
+
+    #[test]
+    fn bad_calls_are_errors_that_change_nothing() {
+        let mut v = batch(2, 1);
+        assert_eq!(v.step(&[0, 0]), Err(VecEnvError::NotReset));
+        v.reset(Some(&[1, 2])).unwrap();
+        let before = v.obs().to_vec();
+        assert!(matches!(v.step(&[0]), Err(VecEnvError::Length { .. })));
+        assert!(matches!(
+            v.step(&[0, 2]),
+            Err(VecEnvError::Action { index: 1, .. })
+        ));
+        assert!(matches!(v.step(&[-1, 0]), Err(VecEnvError::Action { .. })));
+        assert_eq!(v.obs(), &before[..]);
+        assert!(matches!(
+            v.reset(Some(&[1])),
+            Err(VecEnvError::Length { .. })
+        ));
+        assert!(matches!(VecEnv::new(vec![], 1), Err(VecEnvError::Empty)));
+    }
+}
