@@ -1,0 +1,48 @@
+//! One batch step of the vector env (the Python package's `make_vec`), per
+//! sub-env: CartPole with random actions (so episodes end and autoreset as in
+//! `benches/python_vec.py`), for both backends, 1 and 2 worker threads.
+//!
+//! `cargo bench --bench vec_env`; throughput is sub-env steps per second.
+
+use std::time::Duration;
+
+use cpsbench::plant::{Backend, Env};
+use cpsbench::vector::VecEnv;
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+
+fn bench_vec(c: &mut Criterion) {
+    let mut g = c.benchmark_group("vec_env_step");
+    g.measurement_time(Duration::from_secs(2))
+        .warm_up_time(Duration::from_millis(300));
+    for backend in [Backend::Rapier, Backend::Reference] {
+        for n in [1usize, 64, 256] {
+            for threads in [1usize, 2] {
+                if n == 1 && threads > 1 {
+                    continue;
+                }
+                let envs = (0..n)
+                    .map(|_| Env::open("cartpole", backend).unwrap())
+                    .collect();
+                let mut v = VecEnv::new(envs, threads).unwrap();
+                let seeds: Vec<u64> = (0..n as u64).collect();
+                v.reset(Some(&seeds)).unwrap();
+                let mut rng = cpsbench::rng::stream(0, "bench-actions");
+                let actions: Vec<Vec<i64>> = (0..64)
+                    .map(|_| (0..n).map(|_| (cpsbench::rng::uniform(&mut rng, 0.0, 2.0) as i64).min(1)).collect())
+                    .collect();
+                let mut k = 0;
+                g.throughput(Throughput::Elements(n as u64));
+                g.bench_function(format!("{backend:?}/n={n}/threads={threads}"), |b| {
+                    b.iter(|| {
+                        v.step(&actions[k % 64]).unwrap();
+                        k += 1;
+                    })
+                });
+            }
+        }
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench_vec);
+criterion_main!(benches);
