@@ -10,8 +10,8 @@ use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 
-use cpsbench::policy::Policy;
 use cpsbench::policy::mlp::Mlp;
+use cpsbench::policy::{Inference, Policy};
 use cpsbench::rng;
 
 fn bench(c: &mut Criterion) {

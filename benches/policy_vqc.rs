@@ -10,9 +10,9 @@ use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 
-use cpsbench::policy::Policy;
 use cpsbench::policy::quantum::GradMethod;
 use cpsbench::policy::vqc::{Vqc, VqcConfig};
+use cpsbench::policy::{Inference, Policy};
 use cpsbench::rng;
 
 /// A handful of observations cycled through, so every call re-encodes.

@@ -21,7 +21,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use cpsbench::noise::NoiseConfig;
 use cpsbench::plant::{Backend, Env, PlantSpec, spec};
 use cpsbench::policy::mlp::Mlp;
-use cpsbench::policy::{self, Policy};
+use cpsbench::policy::{self, Inference};
 use cpsbench::record::{EpisodeStart, RecordMeta, Recorder};
 
 /// A balancing rule (so the episode lasts the whole horizon) plus the policy's

@@ -17,7 +17,7 @@ use crate::episode::{
 use crate::noise::NoiseConfig;
 use crate::plant::spec::SuccessRule;
 use crate::plant::{Backend, Env, PlantSpec};
-use crate::policy::Policy;
+use crate::policy::Inference;
 use crate::rng;
 
 /// Aggregate of M evaluation rollouts at one σ.
@@ -98,7 +98,7 @@ impl EvalSetup {
 /// running one episode alone reproduces exactly the episode [`evaluate`] ran
 /// at that index: recordings re-run the best, worst and median episode this way.
 pub fn evaluate_episode(
-    policy: &mut dyn Policy,
+    policy: &mut dyn Inference,
     env: &mut Env,
     setup: &EvalSetup,
     e: usize,
@@ -124,7 +124,7 @@ pub fn is_success(rule: SuccessRule, ep: &Episode) -> bool {
 
 /// Runs M = `episodes` rollouts of `policy` under `setup`.
 pub fn evaluate(
-    policy: &mut dyn Policy,
+    policy: &mut dyn Inference,
     setup: &EvalSetup,
     episodes: usize,
 ) -> anyhow::Result<EvalSummary> {

@@ -46,7 +46,7 @@ use rerun::{EntityPath, EntityPathPart};
 
 use crate::eval::EvalSetup;
 use crate::plant::Env;
-use crate::policy::Policy;
+use crate::policy::Inference;
 
 /// The Rerun version this build writes; the viewer should match it.
 pub fn rerun_version() -> String {
@@ -143,7 +143,7 @@ pub fn best_worst_median_labeled(returns: &[f64]) -> Vec<(usize, String)> {
 /// episode that [`crate::eval::evaluate`] scored at that index.
 pub fn record_eval_episodes(
     path: &Path,
-    policy: &mut dyn Policy,
+    policy: &mut dyn Inference,
     setup: &EvalSetup,
     episodes: &[usize],
     meta: &RecordMeta,

@@ -4,9 +4,9 @@
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
-use cpsbench::policy::Policy;
 use cpsbench::policy::quantum::{Circuit, GradMethod, Observable};
 use cpsbench::policy::vqc::{Readout, Vqc, VqcConfig};
+use cpsbench::policy::{Inference, Policy};
 use cpsbench::rng::{self, Rng};
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {

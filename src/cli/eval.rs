@@ -8,16 +8,18 @@ use clap::Args;
 use super::{FaultArgs, errors, values};
 use cpsbench::eval::{self, EvalSummary};
 use cpsbench::plant::{Backend, PlantSpec, spec};
-use cpsbench::policy::store;
+use cpsbench::policy::{Inference, onnx, store};
 use cpsbench::train::TrainConfig;
 
 /// Flags of `cpsbench eval`.
 #[derive(Debug, Args)]
 pub struct EvalArgs {
-    /// A policy file written by `cpsbench train` (policy_*.safetensors).
+    /// A policy file written by `cpsbench train` (policy_*.safetensors), or an ONNX model
+    /// (FILE.onnx: input float32 [batch, obs_dim], output logits [batch, num_actions], or
+    /// probabilities when the output's name contains `prob`; see the README).
     #[arg(long)]
     pub policy: PathBuf,
-    /// Plant to evaluate on; default: the plant the policy was trained on.
+    /// Plant to evaluate on; default: the plant the policy was trained on (required for ONNX).
     #[arg(long)]
     pub plant: Option<String>,
     /// Dynamics backend; default: the one the policy was trained on.
@@ -47,11 +49,34 @@ pub struct EvalArgs {
     pub faults: FaultArgs,
 }
 
-/// Loads a policy file and works out the plant and backend it belongs to.
-pub fn open_policy(
-    path: &std::path::Path,
-    plant: Option<&str>,
-) -> anyhow::Result<(store::Loaded, Arc<PlantSpec>, Option<TrainConfig>)> {
+/// An opened policy file: the policy, its plant, and the training options it was made with.
+pub struct Opened {
+    /// The policy (one of ours, or an ONNX model).
+    pub policy: Box<dyn Inference>,
+    /// The plant it acts on.
+    pub spec: Arc<PlantSpec>,
+    /// How it was trained (our own files only).
+    pub train: Option<TrainConfig>,
+}
+
+/// Loads a policy file (ours, or an ONNX model by its `.onnx` extension) and
+/// works out the plant and backend it belongs to.
+pub fn open_policy(path: &std::path::Path, plant: Option<&str>) -> anyhow::Result<Opened> {
+    if onnx::is_onnx_path(path) {
+        let plant = plant.ok_or_else(|| {
+            anyhow::anyhow!(
+                "{} is an ONNX model, which does not say which plant it acts on; pass --plant",
+                path.display()
+            )
+        })?;
+        let spec = Arc::new(spec::resolve(plant)?);
+        let policy = onnx::OnnxPolicy::load(path, spec.name(), spec.obs_dim(), spec.num_actions())?;
+        return Ok(Opened {
+            policy: Box::new(policy),
+            spec,
+            train: None,
+        });
+    }
     let loaded = store::load(path)?;
     let tc: Option<TrainConfig> = loaded
         .metadata
@@ -81,12 +106,20 @@ pub fn open_policy(
             spec.num_actions()
         );
     }
-    Ok((loaded, spec, tc))
+    Ok(Opened {
+        policy: loaded.policy,
+        spec,
+        train: tc,
+    })
 }
 
 /// Runs `cpsbench eval`.
 pub fn run(a: EvalArgs) -> anyhow::Result<()> {
-    let (mut loaded, spec, tc) = open_policy(&a.policy, a.plant.as_deref())?;
+    let Opened {
+        mut policy,
+        spec,
+        train: tc,
+    } = open_policy(&a.policy, a.plant.as_deref())?;
     let backend = a
         .backend
         .or(tc.as_ref().map(|t| t.backend))
@@ -121,13 +154,13 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
                 seed: *seed,
                 greedy: a.greedy,
             };
-            let r = eval::evaluate(loaded.policy.as_mut(), &setup, a.episodes)
-                .map_err(errors::noise_flags)?;
+            let r =
+                eval::evaluate(policy.as_mut(), &setup, a.episodes).map_err(errors::noise_flags)?;
             if let Some(dir) = &a.record {
                 let picks = cpsbench::record::best_worst_median_labeled(&r.returns);
                 let file = dir.join(format!("eval_seed{seed}_sigma{s}.rrd"));
                 let meta = cpsbench::record::RecordMeta {
-                    agent: loaded.policy.kind().to_string(),
+                    agent: policy.kind().to_string(),
                     seed: *seed,
                     title: format!(
                         "{} eval of {}, σ = {s}, seed {seed}",
@@ -140,7 +173,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
                 let episodes: Vec<usize> = picks.iter().map(|(i, _)| *i).collect();
                 let bytes = cpsbench::record::record_eval_episodes(
                     &file,
-                    loaded.policy.as_mut(),
+                    policy.as_mut(),
                     &setup,
                     &episodes,
                     &meta,
@@ -206,9 +239,12 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
 /// Flags of `cpsbench act`.
 #[derive(Debug, Args)]
 pub struct ActArgs {
-    /// A policy file written by `cpsbench train`.
+    /// A policy file written by `cpsbench train`, or an ONNX model (FILE.onnx, needs --plant).
     #[arg(long)]
     pub policy: PathBuf,
+    /// Plant the ONNX model acts on (checks its shapes); our own files know their plant.
+    #[arg(long)]
+    pub plant: Option<String>,
     /// The observation, as a comma list in the plant's observation order.
     #[arg(long, allow_hyphen_values = true)]
     pub obs: String,
@@ -216,7 +252,11 @@ pub struct ActArgs {
 
 /// Runs `cpsbench act`: prints π(·|obs) (and a VQC's raw readout) as JSON.
 pub fn run_act(a: ActArgs) -> anyhow::Result<()> {
-    let mut loaded = store::load(&a.policy)?;
+    let mut policy = if onnx::is_onnx_path(&a.policy) || a.plant.is_some() {
+        open_policy(&a.policy, a.plant.as_deref())?.policy
+    } else {
+        store::load(&a.policy)?.policy
+    };
     let obs: Vec<f64> = a
         .obs
         .split(',')
@@ -229,7 +269,7 @@ pub fn run_act(a: ActArgs) -> anyhow::Result<()> {
     if let Some(x) = obs.iter().find(|x| !x.is_finite()) {
         anyhow::bail!("--obs values must be finite numbers, got {x}");
     }
-    let p = loaded.policy.as_mut();
+    let p = policy.as_mut();
     if obs.len() != p.obs_dim() {
         anyhow::bail!(
             "--obs needs {} values for this policy, got {}",

@@ -12,6 +12,7 @@ use cpsbench::episode::{
 };
 use cpsbench::noise::parse_list;
 use cpsbench::plant::{Backend, Env, spec};
+use cpsbench::policy::{Inference, onnx};
 
 /// Flags of `cpsbench rollout`.
 #[derive(Debug, Args)]
@@ -23,10 +24,12 @@ pub struct RolloutArgs {
     #[arg(long, default_value = "rapier", value_parser = values::backend())]
     pub backend: Backend,
     /// Controller: `random` (uniform actions), `zero` (the no-op action, or action 0),
-    /// `scripted:FILE` (one action index per line), or a trained `policy_*.safetensors` file.
+    /// `scripted:FILE` (one action index per line), a trained `policy_*.safetensors` file,
+    /// or an ONNX model `FILE.onnx` (input float32 [batch, obs_dim], output logits
+    /// [batch, num_actions]; see the README).
     #[arg(long, default_value = "random")]
     pub policy: String,
-    /// Take the most probable action of a trained policy instead of sampling.
+    /// Take the most probable action of a trained (or ONNX) policy instead of sampling.
     #[arg(long)]
     pub greedy: bool,
     /// Initial state x_0 as a comma list in the plant's state order (see `cpsbench plants NAME`),
@@ -201,12 +204,17 @@ fn parse_list_signed(s: &str, flag: &str) -> anyhow::Result<Vec<f64>> {
     Ok(v)
 }
 
-/// Loads the trained policy named by `--policy FILE.safetensors`, checking it fits the plant.
-fn load_policy(name: &str, env: &Env) -> anyhow::Result<Option<Box<dyn cpsbench::policy::Policy>>> {
+/// Loads the policy named by `--policy FILE.safetensors` or `FILE.onnx`, checking it fits the plant.
+fn load_policy(name: &str, env: &Env) -> anyhow::Result<Option<Box<dyn Inference>>> {
+    let path = std::path::Path::new(name);
+    if onnx::is_onnx_path(path) {
+        let (plant, d, k) = (env.spec().name(), env.obs_dim(), env.num_actions());
+        return Ok(Some(Box::new(onnx::OnnxPolicy::load(path, plant, d, k)?)));
+    }
     if !name.ends_with(".safetensors") {
         return Ok(None);
     }
-    let p = cpsbench::policy::store::load(std::path::Path::new(name))?.policy;
+    let p = cpsbench::policy::store::load(path)?.policy;
     let n = env.num_actions();
     if p.obs_dim() != env.obs_dim() || p.num_actions() != n {
         anyhow::bail!(
@@ -223,7 +231,7 @@ fn load_policy(name: &str, env: &Env) -> anyhow::Result<Option<Box<dyn cpsbench:
 /// Builds the actor named by `--policy` (`policy` is the loaded file, if it names one).
 fn make_actor<'a>(
     name: &str,
-    policy: Option<&'a mut (dyn cpsbench::policy::Policy + 'static)>,
+    policy: Option<&'a mut (dyn Inference + 'static)>,
     env: &Env,
     seed: u64,
     greedy: bool,
@@ -248,7 +256,7 @@ fn make_actor<'a>(
         Ok(Box::new(ScriptedActor::from_file(f, n)?))
     } else {
         anyhow::bail!(
-            "unknown --policy `{name}`: expected random, zero, scripted:FILE or a policy .safetensors file"
+            "unknown --policy `{name}`: expected random, zero, scripted:FILE, a policy .safetensors file or an ONNX model .onnx"
         )
     }
 }

@@ -1,7 +1,7 @@
 //! The actors cpsbench ships: a trained policy (sampled or greedy), uniform
 //! random actions, a constant action and a scripted action sequence.
 
-use crate::policy::{self, Policy};
+use crate::policy::{self, Inference};
 use crate::rng::{self, Rng};
 
 use super::Actor;
@@ -18,7 +18,7 @@ pub enum ReadoutStream {
 
 /// A trained policy acting by π(·|s): sampled from its own stream, or greedy (argmax).
 pub struct PolicyActor<'a> {
-    policy: &'a mut dyn Policy,
+    policy: &'a mut dyn Inference,
     actions: Rng,
     readout: ReadoutStream,
     greedy: bool,
@@ -29,7 +29,7 @@ pub struct PolicyActor<'a> {
 impl<'a> PolicyActor<'a> {
     /// `policy` acting with action draws from `actions`; `greedy` takes the argmax instead.
     pub fn new(
-        policy: &'a mut dyn Policy,
+        policy: &'a mut dyn Inference,
         actions: Rng,
         readout: ReadoutStream,
         greedy: bool,
@@ -60,6 +60,18 @@ impl Actor for PolicyActor<'_> {
             ReadoutStream::SharedWithActions => &mut self.actions,
         };
         self.policy.logits(obs, Some(noise), &mut self.logits);
+        // A model brought from elsewhere can answer NaN (or fail to run): refuse, as for NaN input.
+        if self
+            .logits
+            .iter()
+            .any(|l| l.is_nan() || *l == f64::INFINITY)
+        {
+            anyhow::bail!(
+                "the {} policy returned logits {:?} at step {t}: refusing to act on them",
+                self.policy.kind(),
+                self.logits
+            );
+        }
         policy::softmax(&self.logits, &mut self.probs);
         Ok(if self.greedy {
             policy::argmax(&self.probs)

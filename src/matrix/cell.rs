@@ -1,4 +1,5 @@
-//! Computing one cell: train, evaluate at every σ, optionally record, and
+//! Computing one cell: train (unless it is an ONNX agent's), evaluate at every
+//! σ, optionally record, and
 //! write the cell directory atomically (see [`super::store`]).
 
 use std::path::Path;
@@ -10,6 +11,8 @@ use super::{Cell, Matrix, RecordMode};
 use crate::eval;
 use crate::noise::NoiseConfig;
 use crate::plant::{PlantSpec, spec};
+use crate::policy::Inference;
+use crate::policy::onnx::OnnxPolicy;
 use crate::results::Timing;
 use crate::train;
 
@@ -22,26 +25,19 @@ pub struct CellResult {
     pub evals: Vec<eval::EvalSummary>,
 }
 
-/// Trains and evaluates one cell into `cells/<key>/` atomically. Returns its
-/// results and the (train, eval) wall seconds.
+/// Trains and evaluates one cell into `cells/<key>/` atomically (an ONNX
+/// agent's cell is only evaluated). Returns its results and the (train, eval)
+/// wall seconds.
 pub fn run_cell(m: &Matrix, cell: &Cell, out: &Path) -> anyhow::Result<(CellResult, f64, f64)> {
     let spec = Arc::new(spec::resolve(&cell.config.plant)?);
+    if let Some(model) = &cell.onnx {
+        return run_onnx_cell(m, cell, &spec, model, out);
+    }
     let partial = store::fresh_partial(out, &cell.key)?;
     let noise = NoiseConfig::default();
     let mut outcome = train::train(&cell.config, spec.clone(), &noise, &mut train::Quiet)?;
-    let t_eval = Instant::now();
-    let mut evals = Vec::new();
-    let mut eval_steps = 0usize;
-    for (j, s) in m.eval_noise.iter().enumerate() {
-        let setup = eval_setup(m, cell, &spec, j, *s);
-        let r = eval::evaluate(outcome.policy.as_mut(), &setup, m.eval_episodes)?;
-        eval_steps += r.lengths.iter().sum::<usize>();
-        evals.push(r);
-    }
-    if m.record == RecordMode::BestWorst {
-        record_cell(m, cell, &spec, outcome.policy.as_mut(), &evals, &partial)?;
-    }
-    let eval_seconds = t_eval.elapsed().as_secs_f64();
+    let (evals, eval_seconds, eval_steps) =
+        evaluate_cell(m, cell, &spec, outcome.policy.as_mut(), &partial)?;
     let rc = train::RunConfig {
         cpsbench_version: env!("CARGO_PKG_VERSION").into(),
         exp: cell.key.clone(),
@@ -66,6 +62,76 @@ pub fn run_cell(m: &Matrix, cell: &Cell, out: &Path) -> anyhow::Result<(CellResu
         outcome.seconds,
         eval_seconds,
     ))
+}
+
+/// Evaluates an ONNX agent's cell: the same files as a trained cell, with an
+/// empty `reward_log.csv`, no training time, and a copy of the model as
+/// `policy_onnx.onnx`, so the cell holds the policy it was scored with.
+fn run_onnx_cell(
+    m: &Matrix,
+    cell: &Cell,
+    spec: &Arc<PlantSpec>,
+    model: &Path,
+    out: &Path,
+) -> anyhow::Result<(CellResult, f64, f64)> {
+    let bytes = std::fs::read(model)
+        .map_err(|e| anyhow::anyhow!("cannot read ONNX model {}: {e}", model.display()))?;
+    let mut policy = OnnxPolicy::from_bytes(
+        &bytes,
+        model,
+        spec.name(),
+        spec.obs_dim(),
+        spec.num_actions(),
+    )?;
+    let partial = store::fresh_partial(out, &cell.key)?;
+    let (evals, eval_seconds, eval_steps) = evaluate_cell(m, cell, spec, &mut policy, &partial)?;
+    let rc = train::RunConfig {
+        cpsbench_version: env!("CARGO_PKG_VERSION").into(),
+        exp: cell.key.clone(),
+        train: cell.config.clone(),
+        noise: NoiseConfig::default(),
+        plant_source: spec.source.clone(),
+        num_params: policy.num_weights(),
+        sources: cell.sources.clone(),
+    };
+    crate::results::write_config(&partial, &rc)?;
+    crate::results::write_reward_log(&partial, &[])?;
+    crate::io::write_atomic(&partial.join("policy_onnx.onnx"), &bytes)?;
+    let timing = Timing::train(0.0, 0).with_eval(eval_seconds, eval_steps);
+    store::write_cell_results(&partial, cell, &evals, &timing, &spec.text)?;
+    store::finish_cell(out, &cell.key, &partial)?;
+    Ok((
+        CellResult {
+            key: cell.key.clone(),
+            evals,
+        },
+        0.0,
+        eval_seconds,
+    ))
+}
+
+/// Evaluates `policy` at every σ of the matrix (and records, if the matrix
+/// says so, into `dir`). Returns the evaluations, their wall seconds and steps.
+fn evaluate_cell(
+    m: &Matrix,
+    cell: &Cell,
+    spec: &Arc<PlantSpec>,
+    policy: &mut dyn Inference,
+    dir: &Path,
+) -> anyhow::Result<(Vec<eval::EvalSummary>, f64, usize)> {
+    let t_eval = Instant::now();
+    let mut evals = Vec::new();
+    let mut eval_steps = 0usize;
+    for (j, s) in m.eval_noise.iter().enumerate() {
+        let setup = eval_setup(m, cell, spec, j, *s);
+        let r = eval::evaluate(policy, &setup, m.eval_episodes)?;
+        eval_steps += r.lengths.iter().sum::<usize>();
+        evals.push(r);
+    }
+    if m.record == RecordMode::BestWorst {
+        record_cell(m, cell, spec, policy, &evals, dir)?;
+    }
+    Ok((evals, t_eval.elapsed().as_secs_f64(), eval_steps))
 }
 
 /// The evaluation condition of a cell at σ (index `j` of the sweep).
@@ -94,7 +160,7 @@ fn record_cell(
     m: &Matrix,
     cell: &Cell,
     spec: &Arc<PlantSpec>,
-    policy: &mut dyn crate::policy::Policy,
+    policy: &mut dyn Inference,
     evals: &[eval::EvalSummary],
     dir: &Path,
 ) -> anyhow::Result<()> {

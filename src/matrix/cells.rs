@@ -7,8 +7,9 @@
 //! ```
 
 use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::file::{Matrix, MatrixSection};
 use crate::plant::spec;
@@ -37,6 +38,46 @@ pub struct Cell {
     pub sources: BTreeMap<String, String>,
     /// Seed of the evaluation episodes.
     pub eval_seed: u64,
+    /// The ONNX model an agent brought from elsewhere evaluates (no training step).
+    pub onnx: Option<PathBuf>,
+}
+
+/// An agent that is an ONNX model (`[[agents]] name = "…" onnx = "model.onnx"`):
+/// evaluated under the matrix's protocol, never trained.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OnnxAgent {
+    /// The model file, resolved against the matrix file's folder.
+    pub path: PathBuf,
+    /// FNV-1a (hex) of the model file when the matrix was read, so a resumed
+    /// run never mixes cells of two different models.
+    pub fnv1a: String,
+}
+
+/// The keys an ONNX agent's table may hold: it has no training options.
+const ONNX_AGENT_KEYS: [&str; 1] = ["backend"];
+
+/// The [`OnnxAgent`] of `[[agents]]` table `t` (its `onnx` entry already
+/// taken out) in matrix file `source`.
+fn onnx_agent(name: &str, onnx: &str, t: &toml::Table, source: &str) -> anyhow::Result<OnnxAgent> {
+    if let Some(k) = t.keys().find(|k| !ONNX_AGENT_KEYS.contains(&k.as_str())) {
+        anyhow::bail!(
+            "agent `{name}` evaluates the ONNX model {onnx} and is not trained: `{k}` does not apply (an ONNX agent may set only {})",
+            ONNX_AGENT_KEYS.join(", ")
+        );
+    }
+    let dir = Path::new(source).parent().unwrap_or(Path::new(""));
+    let path = dir.join(onnx);
+    let bytes = std::fs::read(&path).map_err(|e| {
+        anyhow::anyhow!(
+            "agent `{name}`: cannot read ONNX model {}: {e}",
+            path.display()
+        )
+    })?;
+    let path = path.canonicalize().unwrap_or(path);
+    Ok(OnnxAgent {
+        path,
+        fnv1a: crate::results::hex_hash(&bytes),
+    })
 }
 
 /// Each agent resolved without a plant (for the report, and to check every
@@ -45,6 +86,7 @@ pub(super) struct Agents {
     pub configs: BTreeMap<String, TrainConfig>,
     pub layers: BTreeMap<String, Vec<Layer>>,
     pub order: Vec<String>,
+    pub onnx: BTreeMap<String, OnnxAgent>,
 }
 
 /// Resolves `matrix.agents` (presets by name) and the `[[agents]]` tables of a
@@ -59,7 +101,9 @@ pub(super) fn resolve_agents(
         configs: BTreeMap::new(),
         layers: BTreeMap::new(),
         order: Vec::new(),
+        onnx: BTreeMap::new(),
     };
+    let mut onnx = BTreeMap::new();
     let mut add = |name: String, layers: Vec<Layer>| -> anyhow::Result<()> {
         for l in &layers {
             for forbidden in ["plant", "seed", "noise"] {
@@ -90,6 +134,17 @@ pub(super) fn resolve_agents(
             _ => return Err(bad("every [[agents]] table needs `name = \"...\"`".into())),
         };
         let mut layers = Vec::new();
+        match t.remove("onnx") {
+            Some(toml::Value::String(path)) => {
+                let a = onnx_agent(&name, &path, &t, source).map_err(|e| bad(format!("{e:#}")))?;
+                onnx.insert(name.clone(), a);
+                layers.push(Layer::from_toml(format!("agents.{name} in {source}"), &t));
+                add(name, layers)?;
+                continue;
+            }
+            Some(_) => return Err(bad(format!("agent `{name}`: `onnx` must be a path string"))),
+            None => {}
+        }
         match t.remove("preset") {
             Some(toml::Value::String(p)) => layers.push(
                 resolve::preset_layer(&p).map_err(|e| bad(format!("agent `{name}`: {e:#}")))?,
@@ -100,6 +155,7 @@ pub(super) fn resolve_agents(
         layers.push(Layer::from_toml(format!("agents.{name} in {source}"), &t));
         add(name, layers)?;
     }
+    out.onnx = onnx;
     if out.order.is_empty() {
         return Err(bad(
             "the matrix has no agents: set `matrix.agents` or add [[agents]] tables".into(),
@@ -128,8 +184,14 @@ impl Matrix {
                     .agent_layers
                     .get(a)
                     .ok_or_else(|| anyhow::anyhow!("agent `{a}` has no definition"))?;
+                let onnx = self.onnx_agents.get(a).map(|o| o.path.clone());
+                // A model that is not trained here has no training noise: one level, the first.
+                let levels = match onnx {
+                    Some(_) => &self.train_noise[..self.train_noise.len().min(1)],
+                    None => &self.train_noise[..],
+                };
                 for seed in &self.seeds {
-                    for n in &self.train_noise {
+                    for n in levels {
                         let key = format!("{}__{a}__s{seed}__n{n}", s.name());
                         let fixed = CellFixed {
                             plant: p,
@@ -139,7 +201,12 @@ impl Matrix {
                         let mut layers: Vec<Layer> = plant_layer.iter().cloned().collect();
                         layers.extend(agent_layers.iter().cloned());
                         layers.push(Layer::from_serialize(format!("matrix cell {key}"), &fixed)?);
-                        let r = resolve::resolve(&layers)?;
+                        let mut r = resolve::resolve(&layers)?;
+                        if let Some(p) = &onnx {
+                            // No training: config.json records no episodes, and where the policy came from.
+                            r.config.episodes = 0;
+                            r.sources.insert("onnx".into(), p.display().to_string());
+                        }
                         let eval_seed = rng::mix(r.config.seed ^ rng::fnv1a(b"eval"));
                         out.push(Cell {
                             key,
@@ -150,6 +217,7 @@ impl Matrix {
                             config: r.config,
                             sources: r.sources,
                             eval_seed,
+                            onnx: onnx.clone(),
                         });
                     }
                 }

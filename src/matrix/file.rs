@@ -8,6 +8,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::plant::spec;
+use crate::policy::onnx::OnnxPolicy;
 use crate::train::TrainConfig;
 use crate::train::resolve::Layer;
 
@@ -33,7 +34,9 @@ pub struct MatrixSection {
     pub seed: u64,
     /// Plants (names from `cpsbench plants` or paths to .toml files).
     pub plants: Vec<String>,
-    /// Agent presets by name (see `assets/agents.toml`); `[[agents]]` tables add more.
+    /// Agent presets by name (see `assets/agents.toml`); `[[agents]]` tables add more
+    /// (a table with `onnx = "model.onnx"`, relative to the matrix file, is an ONNX
+    /// policy that is evaluated, not trained).
     #[serde(default)]
     pub agents: Vec<String>,
     /// Training seeds (labels of the cells; the actual seed is derived).
@@ -90,6 +93,10 @@ pub struct Matrix {
     pub agent_layers: BTreeMap<String, Vec<Layer>>,
     /// Agents in declared order.
     pub agent_order: Vec<String>,
+    /// Agent name → the ONNX model it evaluates, for agents brought as ONNX
+    /// files (evaluated only; their `agents` entry holds the defaults and backend).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub onnx_agents: BTreeMap<String, super::OnnxAgent>,
     /// Training seeds.
     pub seeds: Vec<u64>,
     /// Training σ levels.
@@ -165,10 +172,18 @@ impl Matrix {
         if m.eval_episodes == 0 {
             return Err(bad("`matrix.eval_episodes` must be at least 1".into()));
         }
+        let mut specs = Vec::new();
         for p in &m.plants {
-            spec::resolve(p).map_err(|e| bad(format!("plant `{p}`: {e:#}")))?;
+            specs.push(spec::resolve(p).map_err(|e| bad(format!("plant `{p}`: {e:#}")))?);
         }
         let agents = super::cells::resolve_agents(m, &f.agents, source)?;
+        // An ONNX model that does not fit a plant is refused now, not cell by cell.
+        for (name, a) in &agents.onnx {
+            for s in &specs {
+                OnnxPolicy::load(&a.path, s.name(), s.obs_dim(), s.num_actions())
+                    .map_err(|e| bad(format!("agent `{name}`: {e:#}")))?;
+            }
+        }
         let matrix = Matrix {
             name: m.name.clone(),
             seed: m.seed,
@@ -176,6 +191,7 @@ impl Matrix {
             agents: agents.configs,
             agent_layers: agents.layers,
             agent_order: agents.order,
+            onnx_agents: agents.onnx,
             seeds: m.seeds.clone(),
             train_noise: m.train_noise.clone(),
             eval_noise: m.eval_noise.clone(),

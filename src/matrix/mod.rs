@@ -42,7 +42,7 @@ mod summary;
 mod verify;
 
 pub use cell::{CellResult, run_cell};
-pub use cells::{AGENT_PRESETS, Cell, preset_names};
+pub use cells::{AGENT_PRESETS, Cell, OnnxAgent, preset_names};
 pub use file::{Matrix, MatrixSection, RecordMode};
 pub use lock::{OutLock, lock_out};
 pub use merge::merge;

@@ -16,7 +16,7 @@
 
 use std::collections::BTreeMap;
 
-use super::{Policy, TensorInfo};
+use super::{Inference, Policy, TensorInfo};
 use crate::rng::{self, Rng};
 
 /// A 2-hidden-layer tanh MLP.
@@ -230,7 +230,7 @@ fn tanh_slice(z: &mut [f64]) {
     tanh_slice_body(z)
 }
 
-impl Policy for Mlp {
+impl Inference for Mlp {
     fn kind(&self) -> &'static str {
         "classical"
     }
@@ -240,6 +240,23 @@ impl Policy for Mlp {
     fn num_actions(&self) -> usize {
         self.k
     }
+    fn metadata(&self) -> BTreeMap<String, String> {
+        BTreeMap::from([
+            (
+                "architecture".into(),
+                "nn.Sequential(Linear, Tanh, Linear, Tanh, Linear)".into(),
+            ),
+            ("obs_dim".into(), self.d.to_string()),
+            ("hidden".into(), self.h.to_string()),
+            ("num_actions".into(), self.k.to_string()),
+        ])
+    }
+    fn logits(&mut self, obs: &[f64], _noise: Option<&mut Rng>, logits: &mut [f64]) {
+        self.forward(obs, logits);
+    }
+}
+
+impl Policy for Mlp {
     fn params(&self) -> &[f64] {
         &self.params
     }
@@ -262,20 +279,6 @@ impl Policy for Mlp {
             t("4.weight", vec![k, h], o[4]),
             t("4.bias", vec![k], o[5]),
         ]
-    }
-    fn metadata(&self) -> BTreeMap<String, String> {
-        BTreeMap::from([
-            (
-                "architecture".into(),
-                "nn.Sequential(Linear, Tanh, Linear, Tanh, Linear)".into(),
-            ),
-            ("obs_dim".into(), self.d.to_string()),
-            ("hidden".into(), self.h.to_string()),
-            ("num_actions".into(), self.k.to_string()),
-        ])
-    }
-    fn logits(&mut self, obs: &[f64], _noise: Option<&mut Rng>, logits: &mut [f64]) {
-        self.forward(obs, logits);
     }
     fn backward(&mut self, obs: &[f64], dlogits: &[f64], grad: &mut [f64]) {
         let mut out = [0.0; 16];

@@ -12,6 +12,7 @@
 
 pub mod mlp;
 mod names;
+pub mod onnx;
 pub mod quantum;
 pub mod store;
 pub mod vqc;
@@ -42,32 +43,45 @@ impl TensorInfo {
     }
 }
 
-/// A differentiable stochastic policy over a discrete action set.
+/// The inference half of a policy: observation in, action logits out.
 ///
-/// `&mut self` on the evaluation methods lets implementations keep scratch
+/// Everything that *acts* (evaluation, `act`, rollouts, recordings) needs only
+/// this; [`Policy`] adds what training needs. A policy brought from elsewhere
+/// (an ONNX file, [`onnx`]) implements only this trait.
+///
+/// `&mut self` on [`Inference::logits`] lets implementations keep scratch
 /// buffers (activations, statevectors) so the hot loop never allocates.
-pub trait Policy: Send {
-    /// `"classical"` or `"quantum"`; names the exported file `policy_<kind>.safetensors`.
+pub trait Inference: Send {
+    /// `"classical"`, `"quantum"` or `"onnx"`; names the exported file `policy_<kind>.safetensors`.
     fn kind(&self) -> &'static str;
     /// Observation dimension the policy expects.
     fn obs_dim(&self) -> usize;
     /// Number of discrete actions (length of the logits).
     fn num_actions(&self) -> usize;
+    /// Free-form configuration stored as `.safetensors` metadata (enough to rebuild the policy).
+    fn metadata(&self) -> BTreeMap<String, String>;
+
+    /// Writes the logits for `obs` into `logits` (length [`Inference::num_actions`]).
+    ///
+    /// `noise` is the stream for stochastic readout (a VQC's shot noise); `None`
+    /// asks for the exact, noiseless value. Deterministic policies ignore it.
+    fn logits(&mut self, obs: &[f64], noise: Option<&mut Rng>, logits: &mut [f64]);
+
+    /// The raw circuit readout ⟨O⟩ of the last [`Inference::logits`] call, for policies that have one.
+    fn last_readout(&self) -> Option<&[f64]> {
+        None
+    }
+}
+
+/// A differentiable stochastic policy over a discrete action set: an
+/// [`Inference`] with trainable parameters and their gradient.
+pub trait Policy: Inference {
     /// All trainable parameters, flat.
     fn params(&self) -> &[f64];
     /// Mutable access for the optimiser.
     fn params_mut(&mut self) -> &mut [f64];
     /// Names and shapes of the tensors inside [`Policy::params`], in order, covering it exactly.
     fn layout(&self) -> Vec<TensorInfo>;
-    /// Free-form configuration stored as `.safetensors` metadata (enough to rebuild the policy).
-    fn metadata(&self) -> BTreeMap<String, String>;
-
-    /// Writes the logits for `obs` into `logits` (length [`Policy::num_actions`]).
-    ///
-    /// `noise` is the stream for stochastic readout (a VQC's shot noise); `None`
-    /// asks for the exact, noiseless value. Deterministic policies ignore it.
-    fn logits(&mut self, obs: &[f64], noise: Option<&mut Rng>, logits: &mut [f64]);
-
     /// Adds `Σⱼ dlogits[j] · ∂logitsⱼ/∂θ` (evaluated at `obs`, noiselessly) to `grad`.
     ///
     /// This is the only derivative a policy provides; it recomputes the forward
@@ -83,7 +97,7 @@ pub trait Policy: Send {
         0
     }
 
-    /// [`Policy::logits`] that also stores whatever [`Policy::backward_cached`] needs into `cache`.
+    /// [`Inference::logits`] that also stores whatever [`Policy::backward_cached`] needs into `cache`.
     fn logits_cached(
         &mut self,
         obs: &[f64],
@@ -97,11 +111,6 @@ pub trait Policy: Send {
     /// [`Policy::backward`] using a cache filled by [`Policy::logits_cached`] at the same parameters.
     fn backward_cached(&mut self, obs: &[f64], _cache: &[f64], dlogits: &[f64], grad: &mut [f64]) {
         self.backward(obs, dlogits, grad);
-    }
-
-    /// The raw circuit readout ⟨O⟩ of the last [`Policy::logits`] call, for policies that have one.
-    fn last_readout(&self) -> Option<&[f64]> {
-        None
     }
 
     /// Number of trainable parameters.
@@ -149,7 +158,7 @@ pub fn add_dentropy_dlogits(probs: &[f64], scale: f64, out: &mut [f64]) {
 }
 
 /// Action probabilities of `policy` at `obs` (convenience for inspection and tests).
-pub fn probabilities(policy: &mut dyn Policy, obs: &[f64], noise: Option<&mut Rng>) -> Vec<f64> {
+pub fn probabilities(policy: &mut dyn Inference, obs: &[f64], noise: Option<&mut Rng>) -> Vec<f64> {
     let mut logits = vec![0.0; policy.num_actions()];
     policy.logits(obs, noise, &mut logits);
     let mut probs = vec![0.0; logits.len()];

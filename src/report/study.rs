@@ -11,7 +11,7 @@ use super::fmt_sigma;
 use crate::matrix::Matrix;
 use crate::results::{self, EvalRow, RewardLogReturn, SummaryRow, Timing};
 
-/// One trained cell: a seed of a series.
+/// One cell: a seed of a series (an ONNX agent's cell has no training returns).
 #[derive(Debug, Clone)]
 pub struct Cell {
     /// Cell key.
@@ -47,7 +47,7 @@ pub struct Series {
     pub label: String,
     /// Agent name.
     pub agent: String,
-    /// `classical`, `quantum`, or `?` when matrix.json does not say.
+    /// `classical`, `quantum`, `onnx`, or `?` when matrix.json does not say.
     pub kind: String,
     /// A short description of the agent's architecture (e.g. `MLP 2×64`).
     pub arch: String,
@@ -262,7 +262,12 @@ fn load_cell(dir: &Path, key: &str, mut rows: Vec<SummaryRow>) -> anyhow::Result
 
 /// An agent's options as their `config.json` names and values: the report
 /// describes agents by the file schema, not by how the Rust types spell them.
+/// An ONNX agent is described by its model file instead.
 pub(super) fn agent_config(m: &Matrix, agent: &str) -> Option<serde_json::Value> {
+    if let Some(o) = m.onnx_agents.get(agent) {
+        let file = o.path.file_name().map(|f| f.to_string_lossy().into_owned());
+        return Some(serde_json::json!({"agent": "onnx", "onnx": file}));
+    }
     m.agents
         .get(agent)
         .and_then(|c| serde_json::to_value(c).ok())
@@ -303,6 +308,10 @@ pub(super) fn describe_agent(cfg: Option<&serde_json::Value>) -> String {
             }
             parts.join(", ")
         }
+        Some("onnx") => match c.get("onnx").and_then(|v| v.as_str()) {
+            Some(f) => format!("ONNX {f}"),
+            None => "ONNX".into(),
+        },
         _ => String::new(),
     }
 }

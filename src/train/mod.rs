@@ -33,7 +33,7 @@ use crate::episode::{self, Actor, Episode, Start, StepView};
 use crate::noise::NoiseConfig;
 use crate::plant::{Env, PlantSpec};
 use crate::policy::mlp::Mlp;
-use crate::policy::{self, Policy};
+use crate::policy::{self, Inference, Policy};
 use crate::rng::{self, Rng};
 
 /// Adam (Kingma & Ba) with bias correction.

@@ -62,7 +62,7 @@ use std::collections::BTreeMap;
 use anyhow::{bail, ensure};
 
 use super::quantum::{Circuit, MAX_QUBITS, Observable};
-use super::{Policy, TensorInfo};
+use super::{Inference, Policy, TensorInfo};
 use crate::rng::{self, Rng};
 
 /// The VQC policy: owns its parameters, its simulator and every scratch buffer,
@@ -231,7 +231,7 @@ impl Vqc {
     }
 }
 
-impl Policy for Vqc {
+impl Inference for Vqc {
     fn kind(&self) -> &'static str {
         "quantum"
     }
@@ -244,6 +244,20 @@ impl Policy for Vqc {
         self.num_actions
     }
 
+    fn metadata(&self) -> BTreeMap<String, String> {
+        self.metadata_entries()
+    }
+
+    fn logits(&mut self, obs: &[f64], noise: Option<&mut Rng>, logits: &mut [f64]) {
+        self.forward(obs, noise, logits);
+    }
+
+    fn last_readout(&self) -> Option<&[f64]> {
+        self.has_readout.then_some(&self.readout[..])
+    }
+}
+
+impl Policy for Vqc {
     fn params(&self) -> &[f64] {
         &self.params
     }
@@ -256,19 +270,7 @@ impl Policy for Vqc {
         self.tensor_layout()
     }
 
-    fn metadata(&self) -> BTreeMap<String, String> {
-        self.metadata_entries()
-    }
-
-    fn logits(&mut self, obs: &[f64], noise: Option<&mut Rng>, logits: &mut [f64]) {
-        self.forward(obs, noise, logits);
-    }
-
     fn backward(&mut self, obs: &[f64], dlogits: &[f64], grad: &mut [f64]) {
         self.vjp(obs, dlogits, grad);
-    }
-
-    fn last_readout(&self) -> Option<&[f64]> {
-        self.has_readout.then_some(&self.readout[..])
     }
 }

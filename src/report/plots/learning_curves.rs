@@ -116,6 +116,13 @@ pub(super) fn draw<DB: DrawingBackend>(
         0,
     )?;
     let mut keys = vec![Key::Heading("agent".into())];
+    // Agents evaluated but not trained here (ONNX models) have no curve.
+    let untrained: Vec<&str> = ctx
+        .curves
+        .iter()
+        .filter(|c| c.ma_mean.is_empty())
+        .map(|c| c.label.as_str())
+        .collect();
     for (i, c) in ctx.curves.iter().enumerate() {
         let col = color(i);
         let xs = |e: usize| (e + 1) as f64;
@@ -148,6 +155,12 @@ pub(super) fn draw<DB: DrawingBackend>(
             1.0,
             format!("{} (n={})", c.label, c.seeds),
         ));
+    }
+    if !untrained.is_empty() {
+        keys.push(Key::Heading(format!(
+            "not trained here: {}",
+            untrained.join(", ")
+        )));
     }
     keys.push(Key::Heading("line style".into()));
     if !zoom {
