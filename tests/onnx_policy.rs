@@ -254,9 +254,8 @@ eval_episodes = 3
 record = "best-worst"
 
 [[agents]]
-name = "mlp-8"
-agent = "classical"
-hidden = 8
+name = "mlp-64"
+preset = "mlp-64"
 episodes = 5
 
 [[agents]]
@@ -275,7 +274,7 @@ onnx = "my.onnx"
     ]);
     assert!(o.status.success(), "{}\n{}", stdout(&o), stderr(&o));
     let summary = std::fs::read_to_string(out.join("summary.csv")).unwrap();
-    // mlp-8: 2 seeds × 2 training σ × 2 eval σ; my-ppo: 2 seeds × 1 × 2 (no training noise).
+    // mlp-64: 2 seeds × 2 training σ × 2 eval σ; my-ppo: 2 seeds × 1 × 2 (no training noise).
     assert_eq!(summary.lines().count(), 1 + 8 + 4, "{summary}");
     assert_eq!(summary.matches("__my-ppo__").count(), 4, "{summary}");
     let cell = out.join("cells/cartpole__my-ppo__s0__n0");
@@ -292,7 +291,7 @@ onnx = "my.onnx"
     }
     let md = std::fs::read_to_string(out.join("report/summary.md")).unwrap();
     assert!(md.contains("`my-ppo` (ONNX my.onnx)"), "{md}");
-    assert!(md.contains("mlp-8"), "{md}");
+    assert!(md.contains("`mlp-64` (MLP 2×64)"), "{md}");
     // A resumed run keeps every cell; a rerun elsewhere gives the same bytes.
     let again = cpsbench(&[
         "matrix",

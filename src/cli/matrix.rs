@@ -10,6 +10,8 @@ use cpsbench::matrix::{self, Matrix, RunOptions, Shard};
 #[derive(Debug, Args)]
 pub struct MatrixArgs {
     /// The matrix file (TOML): plants, agents, seeds, training/evaluation noise, M.
+    /// An `[[agents]]` table with `onnx = "model.onnx"` (relative to the file) is an ONNX
+    /// policy, evaluated only.
     pub file: PathBuf,
     /// Worker threads (cells run in parallel; each cell is single-threaded). Default: all cores.
     #[arg(long)]

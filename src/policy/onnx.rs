@@ -376,3 +376,49 @@ impl Inference for OnnxPolicy {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn with_metadata(entries: &[(&str, &str)]) -> pb::ModelProto {
+        pb::ModelProto {
+            metadata_props: entries
+                .iter()
+                .map(|(k, v)| pb::StringStringEntryProto {
+                    key: k.to_string(),
+                    value: v.to_string(),
+                })
+                .collect(),
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn output_mode_follows_metadata_then_the_name() {
+        let none = with_metadata(&[]);
+        assert_eq!(output_mode(&none, "logits").unwrap(), OutputMode::Logits);
+        assert_eq!(
+            output_mode(&none, "action_Probs").unwrap(),
+            OutputMode::Probs
+        );
+        let logits = with_metadata(&[("cpsbench.output", "logits")]);
+        assert_eq!(output_mode(&logits, "probs").unwrap(), OutputMode::Logits);
+        let probs = with_metadata(&[("cpsbench.output", "probs")]);
+        assert_eq!(output_mode(&probs, "out").unwrap(), OutputMode::Probs);
+        let bad = with_metadata(&[("cpsbench.output", "softmax")]);
+        let e = output_mode(&bad, "out").unwrap_err().to_string();
+        assert!(
+            e.contains("`softmax`") && e.contains("cpsbench.output"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn only_the_onnx_extension_names_a_model() {
+        assert!(is_onnx_path(Path::new("a/model.onnx")));
+        assert!(is_onnx_path(Path::new("MODEL.ONNX")));
+        assert!(!is_onnx_path(Path::new("policy_classical.safetensors")));
+        assert!(!is_onnx_path(Path::new("onnx")));
+    }
+}

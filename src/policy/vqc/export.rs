@@ -10,7 +10,7 @@ use super::{Readout, Vqc, VqcConfig};
 use crate::policy::TensorInfo;
 
 impl Vqc {
-    /// Rebuild from the output of [`Policy::metadata`](crate::policy::Policy::metadata)
+    /// Rebuild from the output of [`Inference::metadata`](crate::policy::Inference::metadata)
     /// and a flat parameter vector.
     pub fn from_metadata(
         meta: &BTreeMap<String, String>,
@@ -53,7 +53,7 @@ impl Vqc {
         v
     }
 
-    /// [`Policy::metadata`](crate::policy::Policy::metadata): what
+    /// [`Inference::metadata`](crate::policy::Inference::metadata): what
     /// [`Vqc::from_metadata`] reads (`vqc_config`, `obs_dim`, `num_actions`,
     /// `s_max`), plus each setting on its own for readers of the file.
     pub(super) fn metadata_entries(&self) -> BTreeMap<String, String> {

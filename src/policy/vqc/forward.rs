@@ -7,8 +7,8 @@ use super::{Readout, Vqc};
 use crate::rng::{self, Rng};
 
 impl Vqc {
-    /// [`Policy::logits`](crate::policy::Policy::logits): fills `logits` and
-    /// the readout kept for [`Policy::last_readout`](crate::policy::Policy::last_readout).
+    /// [`Inference::logits`](crate::policy::Inference::logits): fills `logits` and
+    /// the readout kept for [`Inference::last_readout`](crate::policy::Inference::last_readout).
     pub(super) fn forward(&mut self, obs: &[f64], noise: Option<&mut Rng>, logits: &mut [f64]) {
         assert_eq!(logits.len(), self.num_actions, "logits length");
         self.encode(obs);

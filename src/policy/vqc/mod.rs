@@ -134,7 +134,7 @@ impl Vqc {
         Ok(v)
     }
 
-    /// The observables read out, one per entry of [`Policy::last_readout`].
+    /// The observables read out, one per entry of [`Inference::last_readout`].
     pub fn observables(&self) -> &[Observable] {
         self.circuit.observables()
     }
