@@ -10,6 +10,11 @@ use cpsbench::plant::{Backend, Env};
 use cpsbench::vector::VecEnv;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 
+/// The allocator of the CLI and the Python extension: rapier allocates on
+/// every step, and the system allocator serialises threads on it.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn bench_vec(c: &mut Criterion) {
     let mut g = c.benchmark_group("vec_env_step");
     g.measurement_time(Duration::from_secs(2))
@@ -28,7 +33,11 @@ fn bench_vec(c: &mut Criterion) {
                 v.reset(Some(&seeds)).unwrap();
                 let mut rng = cpsbench::rng::stream(0, "bench-actions");
                 let actions: Vec<Vec<i64>> = (0..64)
-                    .map(|_| (0..n).map(|_| (cpsbench::rng::uniform(&mut rng, 0.0, 2.0) as i64).min(1)).collect())
+                    .map(|_| {
+                        (0..n)
+                            .map(|_| (cpsbench::rng::uniform(&mut rng, 0.0, 2.0) as i64).min(1))
+                            .collect()
+                    })
                     .collect();
                 let mut k = 0;
                 g.throughput(Throughput::Elements(n as u64));

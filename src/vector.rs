@@ -15,7 +15,8 @@
 //! for episode. Each sub-env owns all of its random streams and the threads
 //! only partition the sub-envs, so results never depend on the thread count.
 
-use rayon::prelude::*;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use crate::episode::episode_seed;
 use crate::plant::{Env, EnvError};
@@ -81,6 +82,9 @@ pub struct VecEnv {
     num_actions: usize,
     state_dim: usize,
     reset_done: bool,
+    /// Running estimate of one sub-env step's cost on one thread (ns), to
+    /// decide whether a batch is worth sharing across threads.
+    ns_per_env: f64,
     /// Outputs of the last call, sub-env-major.
     obs: Vec<f64>,
     rewards: Vec<f64>,
@@ -119,10 +123,11 @@ impl VecEnv {
         let n = envs.len();
         let threads = threads.clamp(1, n);
         // A pool that cannot be built (no threads left on the machine) only costs speed.
+        // The calling thread steps one chunk itself: `threads - 1` workers.
         let pool = (threads > 1)
             .then(|| {
                 rayon::ThreadPoolBuilder::new()
-                    .num_threads(threads)
+                    .num_threads(threads - 1)
                     .thread_name(|i| format!("cpsbench-vec-{i}"))
                     .build()
                     .ok()
@@ -143,6 +148,7 @@ impl VecEnv {
             num_actions,
             state_dim,
             reset_done: false,
+            ns_per_env: 0.0,
             obs: vec![0.0; n * obs_dim],
             rewards: vec![0.0; n],
             terminated: vec![false; n],
@@ -161,7 +167,9 @@ impl VecEnv {
     }
     /// Worker threads stepping the sub-envs.
     pub fn threads(&self) -> usize {
-        self.pool.as_ref().map_or(1, |p| p.current_num_threads())
+        self.pool
+            .as_ref()
+            .map_or(1, |p| p.current_num_threads() + 1)
     }
     /// Observation dimension of every sub-env.
     pub fn obs_dim(&self) -> usize {
@@ -289,15 +297,23 @@ impl VecEnv {
     /// Applies `f` to every slot (with its index), writing each slot's
     /// observation and outputs into its own rows: contiguous chunks, one per
     /// thread, so no two threads touch the same sub-env or row.
+    ///
+    /// The calling thread steps the first chunk itself and spins until the
+    /// workers are done, rather than sleeping on a latch: on a VM, waking a
+    /// sleeping thread costs tens of µs, as much as stepping 10 rapier envs.
+    /// Batches too cheap to share (the reference backend, few envs) run on the
+    /// calling thread alone; which way a batch runs never changes a result.
     fn run<F>(&mut self, f: F) -> Result<(), VecEnvError>
     where
         F: Fn(&mut Slot, usize) -> Result<Out, VecEnvError> + Sync,
     {
         let k = self.obs_dim;
         let n = self.slots.len();
-        let chunk = n.div_ceil(self.threads());
+        let threads = self.threads();
+        let parallel = threads > 1 && self.ns_per_env * n as f64 > PARALLEL_MIN_NS;
+        let chunk = if parallel { n.div_ceil(threads) } else { n };
         let mut outs = vec![Out::default(); n];
-        let work = |(c, ((slots, obs), outs)): Share| {
+        let work = |(c, ((slots, obs), outs)): Share| -> Result<(), VecEnvError> {
             for (j, ((slot, y), out)) in slots
                 .iter_mut()
                 .zip(obs.chunks_mut(k))
@@ -309,22 +325,50 @@ impl VecEnv {
             }
             Ok(())
         };
-        let slots = &mut self.slots;
-        let obs = &mut self.obs;
-        let result: Result<(), VecEnvError> = match &self.pool {
-            None => work((
-                0,
-                ((slots.as_mut_slice(), obs.as_mut_slice()), &mut outs[..]),
-            )),
-            Some(pool) => pool.install(|| {
-                slots
-                    .par_chunks_mut(chunk)
-                    .zip(obs.par_chunks_mut(chunk * k))
-                    .zip(outs.par_chunks_mut(chunk))
-                    .enumerate()
-                    .try_for_each(work)
-            }),
+        let started = std::time::Instant::now();
+        let mut parts = self
+            .slots
+            .chunks_mut(chunk)
+            .zip(self.obs.chunks_mut(chunk * k))
+            .zip(outs.chunks_mut(chunk))
+            .enumerate();
+        let first = parts.next().expect("at least one sub-env");
+        let result = match (&self.pool, parallel) {
+            (Some(pool), true) => {
+                let pending = AtomicUsize::new(parts.len());
+                let errors: Mutex<Vec<(usize, VecEnvError)>> = Mutex::new(Vec::new());
+                pool.in_place_scope(|s| {
+                    for part in parts {
+                        let (pending, errors, work) = (&pending, &errors, &work);
+                        s.spawn(move |_| {
+                            let _done = Done(pending);
+                            let c = part.0;
+                            if let Err(e) = work(part) {
+                                lock(errors).push((c, e));
+                            }
+                        });
+                    }
+                    let mine = work(first);
+                    let mut spins = 0u32;
+                    while pending.load(Ordering::Acquire) != 0 {
+                        spins += 1;
+                        if spins < 1 << 14 {
+                            std::hint::spin_loop();
+                        } else {
+                            std::thread::yield_now();
+                        }
+                    }
+                    // The lowest chunk's error, whichever thread finished first.
+                    let mut errs = std::mem::take(&mut *lock(&errors));
+                    errs.sort_by_key(|(c, _)| *c);
+                    mine.and(errs.into_iter().next().map_or(Ok(()), |(_, e)| Err(e)))
+                })
+            }
+            _ => work(first),
         };
+        // Each thread stepped about `chunk` sub-envs in the elapsed time.
+        let per_env = started.elapsed().as_nanos() as f64 / chunk as f64;
+        self.ns_per_env = 0.8 * self.ns_per_env + 0.2 * per_env;
         result?;
         for (i, o) in outs.iter().enumerate() {
             self.rewards[i] = o.reward;
@@ -334,6 +378,24 @@ impl VecEnv {
         }
         Ok(())
     }
+}
+
+/// A batch is shared across threads only if stepping it alone would take
+/// longer than this: below it, handing work to another thread costs more than
+/// it saves.
+const PARALLEL_MIN_NS: f64 = 40_000.0;
+
+/// Counts a worker's chunk as done when dropped, also if the chunk panicked,
+/// so the spinning caller never waits for a chunk that will not finish.
+struct Done<'a>(&'a AtomicUsize);
+impl Drop for Done<'_> {
+    fn drop(&mut self) {
+        self.0.fetch_sub(1, Ordering::Release);
+    }
+}
+
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|p| p.into_inner())
 }
 
 /// Starts the slot's next episode of its current seeding.

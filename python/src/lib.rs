@@ -19,6 +19,11 @@ use pyo3::types::PyDict;
 use cpsbench::noise::NoiseConfig;
 use cpsbench::plant::{Backend, Env, PlantSpec, spec};
 
+/// mimalloc for every Rust allocation of the extension, as in the CLI: rapier
+/// allocates small buffers every substep, and the vector env steps on several threads.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 /// Any library error as a Python `ValueError`, with its whole cause chain.
 pub(crate) fn value_error(e: impl Into<anyhow::Error>) -> PyErr {
     PyValueError::new_err(format!("{:#}", e.into()))
