@@ -31,6 +31,13 @@ def _number(name: str, v: Any) -> float:
     return x
 
 
+def whole(name: str, v: Any, minimum: int) -> int:
+    """A whole number >= `minimum` (bools and floats are refused), naming the option."""
+    if isinstance(v, bool) or not isinstance(v, Integral) or v < minimum:
+        raise ValueError(f"{name}: expected a whole number >= {minimum}, got {v!r}")
+    return int(v)
+
+
 def noise_json(options: dict[str, Any]) -> str:
     """Checks the noise/fault keyword options and returns them as the JSON the Rust side reads."""
     out: dict[str, Any] = {}
@@ -48,9 +55,7 @@ def noise_json(options: dict[str, Any]) -> str:
         elif name in SCALAR_OPTIONS:
             out[name] = _number(name, v)
         elif name in INTEGER_OPTIONS:
-            if isinstance(v, bool) or not isinstance(v, Integral) or v < 0:
-                raise ValueError(f"{name}: expected a whole number of steps >= 0, got {v!r}")
-            out[name] = int(v)
+            out[name] = whole(name, v, 0)
         else:  # dropout_fallback
             if v not in ("noop", "last"):
                 raise ValueError(f'{name}: expected "noop" or "last", got {v!r}')
@@ -60,8 +65,4 @@ def noise_json(options: dict[str, Any]) -> str:
 
 def horizon(v: Any) -> int | None:
     """Checks the `horizon` option (steps before truncation)."""
-    if v is None:
-        return None
-    if isinstance(v, bool) or not isinstance(v, Integral) or v < 1:
-        raise ValueError(f"horizon: expected a whole number of steps >= 1, got {v!r}")
-    return int(v)
+    return None if v is None else whole("horizon", v, 1)

@@ -35,6 +35,16 @@ def check_seed(seed: Any) -> int:
     return int(seed)
 
 
+def metadata(plant_info: dict[str, Any], backend: str) -> dict[str, Any]:
+    """The ``metadata`` dict of a cpsbench env or vector env."""
+    return {
+        "render_modes": [],
+        "render_fps": 1.0 / plant_info["dt"],
+        "plant": plant_info["name"],
+        "backend": backend,
+    }
+
+
 class CpsbenchEnv(gym.Env):
     """A cpsbench plant (rapier2d rigid bodies, or its closed-form reference) with
     the paper's process noise w_t and measurement noise v_t, plus CPS faults.
@@ -82,12 +92,7 @@ class CpsbenchEnv(gym.Env):
         )
         self.observation_space = observation_space(self._native.observation_bounds())
         self.action_space = spaces.Discrete(self._native.num_actions())
-        self.metadata = {
-            "render_modes": [],
-            "render_fps": 1.0 / self.plant_info["dt"],
-            "plant": self.plant_info["name"],
-            "backend": backend,
-        }
+        self.metadata = metadata(self.plant_info, backend)
         self.render_mode = None
         self._run_seed: int | None = None
         self._episodes = 0

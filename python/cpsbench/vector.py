@@ -12,7 +12,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from . import _native, _options
-from .env import check_seed, observation_space
+from .env import check_seed, metadata, observation_space
 
 
 class CpsbenchVectorEnv(VectorEnv):
@@ -54,34 +54,24 @@ class CpsbenchVectorEnv(VectorEnv):
             raise ValueError(f"render_mode: cpsbench envs do not render ({render_mode!r})")
         if "record" in noise:
             raise TypeError("record: recordings are per env; use cpsbench.make(..., record=PATH)")
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"num_envs: expected a whole number >= 1, got {num_envs!r}")
-        if threads is None:
-            threads = os.cpu_count() or 1
-        if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
-            raise ValueError(f"threads: expected a whole number >= 1, got {threads!r}")
+        num_envs = _options.whole("num_envs", num_envs, 1)
+        threads = _options.whole("threads", (os.cpu_count() or 1) if threads is None else threads, 1)
         plant = str(plant)
         self.plant_info = _native.plant_info(plant)
         self._native = _native.NativeVecEnv(
             plant,
             backend,
             _options.noise_json(noise),
-            int(num_envs),
-            int(threads),
+            num_envs,
+            threads,
             _options.horizon(horizon),
         )
-        self.num_envs = int(num_envs)
+        self.num_envs = num_envs
         self.single_observation_space = observation_space(self._native.observation_bounds())
         self.single_action_space = spaces.Discrete(len(self.plant_info["action_names"]))
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
-        self.metadata = {
-            "autoreset_mode": AutoresetMode.NEXT_STEP,
-            "render_modes": [],
-            "render_fps": 1.0 / self.plant_info["dt"],
-            "plant": self.plant_info["name"],
-            "backend": backend,
-        }
+        self.metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, **metadata(self.plant_info, backend)}
         self.render_mode = None
         self._seeded = False
 
