@@ -35,6 +35,12 @@
 //! println!("return {} after {} steps", ep.ret, ep.length);
 //! ```
 
+/// A hash of the sources that compute results (`src/`, `envs/`, `Cargo.lock`)
+/// at build time. A matrix cell records it in `done.json`; a cell computed by
+/// another build is recomputed on resume and refused by `merge`, since a code
+/// change can change every number while the matrix file stays the same.
+pub const BUILD_ID: &str = env!("CPSBENCH_BUILD_ID");
+
 pub mod episode;
 pub mod eval;
 pub mod io;

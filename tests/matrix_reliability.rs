@@ -237,3 +237,64 @@ fn a_changed_plant_file_recomputes_its_cells() {
     );
     assert_ne!(std::fs::read(out.join("summary.csv")).unwrap(), before);
 }
+
+#[test]
+fn a_cell_from_another_build_is_recomputed_and_refused_by_merge() {
+    let d = tmpdir();
+    let f = d.path().join("m.toml");
+    std::fs::write(
+        &f,
+        "[matrix]\nname = \"builds\"\nplants = [\"cartpole\"]\nseeds = [0, 1]\neval_noise = [0.0]\neval_episodes = 3\n\n[[agents]]\nname = \"mlp\"\nagent = \"classical\"\nhidden = 8\nepisodes = 10\n",
+    )
+    .unwrap();
+    let out = d.path().join("out");
+    ok(matrix(&f, &out, &[]));
+    let clean = d.path().join("clean");
+    std::fs::create_dir_all(&clean).unwrap();
+    std::fs::copy(out.join("summary.csv"), clean.join("summary.csv")).unwrap();
+    // Pretend cell s1 was computed by an older cpsbench (e.g. before a physics fix).
+    let cells: Vec<_> = std::fs::read_dir(out.join("cells"))
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.to_string_lossy().contains("__s1__"))
+        .collect();
+    assert_eq!(cells.len(), 1);
+    let done = cells[0].join("done.json");
+    let text = std::fs::read_to_string(&done).unwrap();
+    assert!(
+        text.contains(&format!("\"build\": \"{}\"", cpsbench::BUILD_ID)),
+        "{text}"
+    );
+    std::fs::write(&done, text.replace(cpsbench::BUILD_ID, "0123456789abcdef")).unwrap();
+    // merge refuses to mix builds …
+    let merged = d.path().join("merged");
+    let o = cpsbench(&[
+        "merge",
+        out.to_str().unwrap(),
+        "--out",
+        merged.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("another build of cpsbench"),
+        "{}",
+        stderr(&o)
+    );
+    // … and resume computes the cell again, with the same numbers as before.
+    let o = ok(matrix(&f, &out, &["--resume"]));
+    assert!(
+        stderr(&o).contains("another build of cpsbench"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(
+        stdout(&o).contains("1 cell(s) computed, 1 kept"),
+        "{}",
+        stdout(&o)
+    );
+    assert_eq!(
+        std::fs::read(out.join("summary.csv")).unwrap(),
+        std::fs::read(clean.join("summary.csv")).unwrap()
+    );
+}

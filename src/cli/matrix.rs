@@ -246,7 +246,8 @@ pub struct ReproduceArgs {
 const PAPER_MATRIX: &str = include_str!("../../assets/matrices/paper.toml");
 
 /// Runs the paper's study and its report. Finished cells of the same matrix in --out are reused
-/// (results are a pure function of the matrix, so they are the cells it would compute).
+/// (results are a pure function of the matrix and the build: a cell from another build of
+/// cpsbench, see `cpsbench::BUILD_ID`, is computed again).
 pub fn run_reproduce(a: ReproduceArgs) -> anyhow::Result<()> {
     let default = PathBuf::from("assets/matrices/paper.toml");
     let text = if a.matrix == default && !default.exists() {

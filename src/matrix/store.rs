@@ -183,6 +183,7 @@ pub(super) fn write_cell_results(
     }
     let done = Done {
         agent: cell.agent.clone(),
+        build: Some(crate::BUILD_ID.to_string()),
         cell: cell.key.clone(),
         config_hash: Some(config_hash(cell)?),
         files,

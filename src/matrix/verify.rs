@@ -34,6 +34,14 @@ fn check(m: &Matrix, cell: &Cell, out: &Path, plant_text: &str) -> Result<(), St
     if done.cell != cell.key {
         return Err(format!("done.json names cell `{}`", done.cell));
     }
+    if let Some(b) = &done.build
+        && b != crate::BUILD_ID
+    {
+        return Err(format!(
+            "it was computed by another build of cpsbench (build {b}; this is build {}), and a code change can change its numbers",
+            crate::BUILD_ID
+        ));
+    }
     if let Some(h) = &done.plant_hash
         && *h != results::hex_hash(plant_text.as_bytes())
     {

@@ -15,6 +15,9 @@ use serde::{Deserialize, Serialize};
 pub struct Done {
     /// Agent name.
     pub agent: String,
+    /// [`crate::BUILD_ID`] of the build that computed the cell.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub build: Option<String>,
     /// Cell key.
     pub cell: String,
     /// FNV-1a (hex) of the cell's resolved training config as JSON: part of the
