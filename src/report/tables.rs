@@ -103,6 +103,9 @@ pub(super) fn table1(
         fmt_sigma(sigma)
     );
     s.push_str(&protocol_line(study, plant));
+    s.push_str(&format!(
+        "*Terminal variance: the std of each seed's last {TERMINAL_EPISODES} training returns, mean ± std across seeds (the paper's smoothness-of-convergence measure).*\n"
+    ));
     s.push('\n');
     let refs = paper_agents(paper, plant);
     let mut cols: Vec<String> = [
@@ -114,6 +117,7 @@ pub(super) fn table1(
         "Return, all n·M episodes (mean ± std)",
         "Success rate, %",
         "Episode length",
+        "Terminal variance",
     ]
     .map(String::from)
     .to_vec();
@@ -142,6 +146,7 @@ pub(super) fn table1(
             fmt_pm(pm, Some(ps), 1),
             fmt_pm(stats::mean(&succ), stats::sample_std(&succ), 1),
             fmt_pm(stats::mean(&len), stats::sample_std(&len), 1),
+            terminal_variance(se),
         ];
         if cols.len() > cells.len() {
             cells.push(match pref {
@@ -156,6 +161,29 @@ pub(super) fn table1(
         s.push_str(&row(&cells));
     }
     s
+}
+
+/// Episodes at the end of training whose spread is the paper's "terminal
+/// variance" (its smoothness-of-convergence measure).
+pub const TERMINAL_EPISODES: usize = 100;
+
+/// Terminal variance: per seed, the std of the last [`TERMINAL_EPISODES`]
+/// training returns (all of them if fewer), then mean ± std across seeds;
+/// `–` for an agent that was not trained here.
+fn terminal_variance(se: &Series) -> String {
+    let per_seed: Vec<f64> = se
+        .cells
+        .iter()
+        .filter(|c| c.train_returns.len() >= 2)
+        .map(|c| {
+            let tail = &c.train_returns[c.train_returns.len().saturating_sub(TERMINAL_EPISODES)..];
+            stats::sample_std(tail).unwrap_or(0.0)
+        })
+        .collect();
+    if per_seed.is_empty() {
+        return "–".into();
+    }
+    fmt_pm(stats::mean(&per_seed), stats::sample_std(&per_seed), 1)
 }
 
 /// Table II: return vs σ, rows σ, columns agents.
