@@ -55,14 +55,27 @@
 //! ([`GradMethod`]) give the same numbers to rounding: adjoint differentiation
 //! (Jones & Gacon 2020; one forward and one backward sweep) and the paper's
 //! parameter-shift rule (eq. 15; two shifted circuits per parameter).
+//!
+//! # Hardware noise
+//!
+//! [`DensityCircuit`] simulates the same circuit as a density matrix, with the
+//! gate and readout errors of a [`GateNoise`] after every gate (2–10 qubits);
+//! `tests/pennylane_mixed_parity.rs` checks it against PennyLane's
+//! `default.mixed`. With every rate 0 it reproduces [`Circuit`] to rounding.
 
 mod circuit;
 mod complex;
+mod density;
+#[cfg(test)]
+mod density_tests;
 mod kernels;
+mod noise;
 #[cfg(test)]
 mod tests;
 
 pub use circuit::Circuit;
+pub use density::{DENSITY_MAX_QUBITS, DensityCircuit, DensityError};
+pub use noise::{GateNoise, NoiseError};
 
 use super::names::named_variants;
 
