@@ -3,6 +3,11 @@
 //! itself) with adjoint differentiation and with the parameter-shift rule,
 //! over d = 4..10 qubits and L = 1..5 layers.
 //!
+//! The `density_*` groups time the noisy density-matrix simulator alone (the
+//! paper-sized circuit, re-uploading, a device-like noise model): one
+//! forward pass at 4 and 8 qubits, and forward plus a full parameter-shift
+//! gradient at 4 qubits (at 8 qubits one gradient takes seconds).
+//!
 //! `cargo bench --bench policy_vqc`; filter e.g. with `-- d4_L3`.
 
 use std::hint::black_box;
@@ -10,7 +15,7 @@ use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 
-use cpsbench::policy::quantum::GradMethod;
+use cpsbench::policy::quantum::{DensityCircuit, GateNoise, GradMethod, Observable};
 use cpsbench::policy::vqc::{Vqc, VqcConfig};
 use cpsbench::policy::{Inference, Policy};
 use cpsbench::rng;
@@ -76,12 +81,67 @@ fn bench(c: &mut Criterion) {
     }
 }
 
+fn bench_density(c: &mut Criterion) {
+    let noise = GateNoise {
+        p1: 0.001,
+        p2: 0.01,
+        gamma: 0.002,
+        lambda: 0.003,
+        readout: 0.02,
+    };
+    let circuit = |d: usize| {
+        let obs: Vec<Observable> = (0..d).map(Observable::Z).collect();
+        let c = DensityCircuit::new(d, 3, true, &obs, noise).unwrap();
+        let mut r = rng::stream(8, "bench-density");
+        let theta: Vec<f64> = (0..c.num_theta())
+            .map(|_| rng::uniform(&mut r, 0.0, std::f64::consts::TAU))
+            .collect();
+        (c, theta, observations(d))
+    };
+    let mut g = c.benchmark_group("density_forward");
+    for d in [4, 8] {
+        let (mut dm, theta, obs) = circuit(d);
+        let mut out = vec![0.0; d];
+        let mut i = 0;
+        g.bench_function(BenchmarkId::from_parameter(format!("d{d}_L3")), |b| {
+            b.iter(|| {
+                i = (i + 1) % obs.len();
+                let angles = obs[i].repeat(3);
+                dm.expectations(black_box(&angles), &theta, &mut out);
+                black_box(out[0])
+            })
+        });
+    }
+    g.finish();
+    let mut g = c.benchmark_group("density_gradient_shift");
+    let (mut dm, theta, obs) = circuit(4);
+    let (mut ev, mut gt, mut ga) = (vec![0.0; 4], vec![0.0; theta.len()], vec![0.0; 12]);
+    let weights = [0.4, -0.4, 0.1, 0.2];
+    let mut i = 0;
+    g.bench_function(BenchmarkId::from_parameter("d4_L3"), |b| {
+        b.iter(|| {
+            i = (i + 1) % obs.len();
+            let angles = obs[i].repeat(3);
+            dm.gradient(
+                black_box(&angles),
+                &theta,
+                &weights,
+                &mut ev,
+                &mut gt,
+                &mut ga,
+            );
+            black_box(gt[0])
+        })
+    });
+    g.finish();
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default()
         .sample_size(20)
         .warm_up_time(Duration::from_millis(100))
         .measurement_time(Duration::from_millis(300));
-    targets = bench
+    targets = bench, bench_density
 }
 criterion_main!(benches);

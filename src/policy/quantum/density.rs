@@ -405,7 +405,11 @@ fn apply_channel(rho: &mut [C64], d: usize, q: usize, ch: &Channel) {
         return;
     }
     let (cb, rb) = (1usize << q, 1usize << (q + d));
-    for j in (0..rho.len()).filter(|j| j & (cb | rb) == 0) {
+    // j runs over the indices with bits q and q + d clear: t with a zero
+    // inserted at q, then another at q + d.
+    let insert = |t: usize, bit: usize| ((t >> bit) << (bit + 1)) | (t & ((1 << bit) - 1));
+    for t in 0..rho.len() / 4 {
+        let j = insert(insert(t, q), q + d);
         let (a, z) = (rho[j], rho[j | cb | rb]);
         rho[j] = a.scale(ch.aa) + z.scale(ch.ad);
         rho[j | cb | rb] = a.scale(ch.da) + z.scale(ch.dd);
