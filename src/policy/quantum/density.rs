@@ -20,8 +20,11 @@
 //! layer does not matter (PennyLane's `AngleEmbedding` applies wire 0 first).
 //!
 //! ρ is stored as one vector of 4^d entries, `ρ[r][c]` at `(r << d) | c`, wire
-//! q being bit q of r and c. ρ ↦ UρU† is then the statevector kernel applied
-//! twice: U on bit q + d (rows) and conj(U) on bit q (columns).
+//! q being bit q of r and c. Every gate and channel on one wire is a linear
+//! map of the 2×2 blocks of ρ on that wire (a 4×4 superoperator); the
+//! rotations of one wire in one layer, with the channels after each, compose
+//! exactly into one such map, applied in one pass. CNOTs permute rows and
+//! columns alike.
 //!
 //! Gradients use the parameter-shift rule. It stays exact under noise because
 //! every channel is independent of the parameters: ⟨H⟩ is still a
@@ -34,7 +37,6 @@
 use std::f64::consts::FRAC_PI_2;
 
 use super::complex::{C64, Mat2};
-use super::kernels::apply_1q;
 use super::noise::{Channel, GateNoise, NoiseError};
 use super::{CircuitError, Observable};
 
@@ -305,31 +307,41 @@ impl DensityCircuit {
             if record {
                 self.snapshots[l * n..(l + 1) * n].copy_from_slice(&self.rho);
             }
-            for i in self.layer_start[l]..self.layer_start[l + 1] {
-                match self.ops[i] {
-                    Op::Rot { wire, axis, param } => {
-                        let mut a = match param {
-                            Param::Angle(j) => angles[j],
-                            Param::Theta(j) => theta[j],
-                        };
-                        if let Some((_, delta)) = shift.filter(|s| s.0 == i) {
-                            a += delta;
-                        }
-                        let (s, c) = (0.5 * a).sin_cos();
-                        let u = match axis {
-                            0 => Mat2::rx(c, s),
-                            1 => Mat2::ry(c, s),
-                            _ => Mat2::rz(c, s),
-                        };
-                        apply_1q(&mut self.rho, wire + d, &u);
-                        apply_1q(&mut self.rho, wire, &conj(&u));
-                        apply_channel(&mut self.rho, d, wire, &self.after_1q);
+            let (start, end) = (self.layer_start[l], self.layer_start[l + 1]);
+            // A wire's rotations and their channels act on that wire alone
+            // and commute with everything on other wires, so they compose
+            // exactly into one superoperator and one pass over ρ per wire.
+            for w in 0..d {
+                let mut sup = Super::IDENTITY;
+                for i in start..end {
+                    let Op::Rot { wire, axis, param } = self.ops[i] else {
+                        continue;
+                    };
+                    if wire != w {
+                        continue;
                     }
-                    Op::Cnot { control, target } => {
-                        apply_cnot(&mut self.rho, d, control, target);
-                        apply_channel(&mut self.rho, d, control, &self.after_2q);
-                        apply_channel(&mut self.rho, d, target, &self.after_2q);
+                    let mut a = match param {
+                        Param::Angle(j) => angles[j],
+                        Param::Theta(j) => theta[j],
+                    };
+                    if let Some((_, delta)) = shift.filter(|s| s.0 == i) {
+                        a += delta;
                     }
+                    let (s, c) = (0.5 * a).sin_cos();
+                    let u = match axis {
+                        0 => Mat2::rx(c, s),
+                        1 => Mat2::ry(c, s),
+                        _ => Mat2::rz(c, s),
+                    };
+                    sup = Super::unitary(&u).mul(&sup).then_channel(&self.after_1q);
+                }
+                apply_super(&mut self.rho, d, w, &sup);
+            }
+            for i in start..end {
+                if let Op::Cnot { control, target } = self.ops[i] {
+                    apply_cnot(&mut self.rho, d, control, target);
+                    apply_channel(&mut self.rho, d, control, &self.after_2q);
+                    apply_channel(&mut self.rho, d, target, &self.after_2q);
                 }
             }
         }
@@ -391,11 +403,69 @@ fn gate_list(d: usize, layers: usize, reupload: bool) -> (Vec<Op>, Vec<usize>) {
     (ops, starts)
 }
 
-/// Elementwise complex conjugate (not the adjoint): the factor ρ's column
-/// index picks up in UρU†.
-fn conj(u: &Mat2) -> Mat2 {
-    Mat2 {
-        m: u.m.map(C64::conj),
+/// A one-qubit superoperator: the linear map on a 2×2 block of ρ, with the
+/// block's entries ordered (ρ00, ρ01, ρ10, ρ11) — index 2·row + column.
+#[derive(Debug, Clone, Copy)]
+struct Super([[C64; 4]; 4]);
+
+impl Super {
+    const IDENTITY: Super = {
+        let (o, z) = (C64::ONE, C64::ZERO);
+        Super([[o, z, z, z], [z, o, z, z], [z, z, o, z], [z, z, z, o]])
+    };
+
+    /// B ↦ U B U†: entry ((i, j), (k, l)) is U_ik · conj(U_jl).
+    fn unitary(u: &Mat2) -> Super {
+        let mut s = Super::IDENTITY;
+        for (r, row) in s.0.iter_mut().enumerate() {
+            let (i, j) = (r >> 1, r & 1);
+            for (c, e) in row.iter_mut().enumerate() {
+                let (k, l) = (c >> 1, c & 1);
+                *e = u.m[2 * i + k] * u.m[2 * j + l].conj();
+            }
+        }
+        s
+    }
+
+    /// `self · o`: first `o`, then `self`.
+    fn mul(&self, o: &Super) -> Super {
+        let mut out = Super([[C64::ZERO; 4]; 4]);
+        for (r, row) in out.0.iter_mut().enumerate() {
+            for (c, e) in row.iter_mut().enumerate() {
+                for k in 0..4 {
+                    *e += self.0[r][k] * o.0[k][c];
+                }
+            }
+        }
+        out
+    }
+
+    /// `self`, then the channel `ch` (see [`Channel`]).
+    fn then_channel(&self, ch: &Channel) -> Super {
+        let [a, b, c, d] = self.0;
+        let mix =
+            |x: f64, y: f64| -> [C64; 4] { std::array::from_fn(|k| a[k].scale(x) + d[k].scale(y)) };
+        let off = |row: [C64; 4]| row.map(|e| e.scale(ch.off));
+        Super([mix(ch.aa, ch.ad), off(b), off(c), mix(ch.da, ch.dd)])
+    }
+}
+
+/// Indices of ρ with bits q (column) and q + d (row) clear, in order: every
+/// 2×2 block of wire q starts at one.
+fn block_starts(len: usize, d: usize, q: usize) -> impl Iterator<Item = usize> {
+    let insert = |t: usize, bit: usize| ((t >> bit) << (bit + 1)) | (t & ((1 << bit) - 1));
+    (0..len / 4).map(move |t| insert(insert(t, q), q + d))
+}
+
+/// Applies a one-qubit superoperator on wire `q` to every 2×2 block of ρ.
+fn apply_super(rho: &mut [C64], d: usize, q: usize, s: &Super) {
+    let (cb, rb) = (1usize << q, 1usize << (q + d));
+    for j in block_starts(rho.len(), d, q) {
+        let idx = [j, j | cb, j | rb, j | cb | rb];
+        let v = idx.map(|i| rho[i]);
+        for (row, &i) in s.0.iter().zip(&idx) {
+            rho[i] = row[0] * v[0] + row[1] * v[1] + row[2] * v[2] + row[3] * v[3];
+        }
     }
 }
 
@@ -405,11 +475,7 @@ fn apply_channel(rho: &mut [C64], d: usize, q: usize, ch: &Channel) {
         return;
     }
     let (cb, rb) = (1usize << q, 1usize << (q + d));
-    // j runs over the indices with bits q and q + d clear: t with a zero
-    // inserted at q, then another at q + d.
-    let insert = |t: usize, bit: usize| ((t >> bit) << (bit + 1)) | (t & ((1 << bit) - 1));
-    for t in 0..rho.len() / 4 {
-        let j = insert(insert(t, q), q + d);
+    for j in block_starts(rho.len(), d, q) {
         let (a, z) = (rho[j], rho[j | cb | rb]);
         rho[j] = a.scale(ch.aa) + z.scale(ch.ad);
         rho[j | cb | rb] = a.scale(ch.da) + z.scale(ch.dd);
