@@ -3,8 +3,9 @@
 //!
 //! The statevector simulator fuses each wire's rotations into one gate and
 //! never simulates the last CNOT ladder; under noise neither rewrite is exact
-//! (a channel sits between every two gates), so this one applies every gate of
-//! the listing in [`crate::policy::quantum`] separately, in the same order:
+//! (a channel sits between every two gates), so this one simulates every gate
+//! of the listing in [`crate::policy::quantum`], in the same order, each
+//! followed by its channels:
 //!
 //! ```text
 //! for l in 0..L:
