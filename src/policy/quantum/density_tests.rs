@@ -83,6 +83,23 @@ fn noiseless_density_matrix_equals_statevector() {
     );
 }
 
+#[test]
+fn largest_register_runs_and_matches_statevector() {
+    let mut rng = rng::stream(25, "density-d10");
+    let d = DENSITY_MAX_QUBITS;
+    let obs = all_observables(d);
+    let mut sv = Circuit::new(d, 2, true, &obs).unwrap();
+    let mut dm = DensityCircuit::new(d, 2, true, &obs, GateNoise::NONE).unwrap();
+    let angles = random_vec(&mut rng, sv.num_angles(), -3.0, 3.0);
+    let theta = random_vec(&mut rng, sv.num_theta(), 0.0, 6.3);
+    let (mut a, mut b) = (vec![0.0; obs.len()], vec![0.0; obs.len()]);
+    sv.expectations(&angles, &theta, &mut a);
+    dm.expectations(&angles, &theta, &mut b);
+    for (x, y) in a.iter().zip(&b) {
+        assert!((x - y).abs() < 1e-12, "{x} vs {y}");
+    }
+}
+
 /// Σ_i K_i B K_i† for a 2×2 block B, written out from the Kraus operators.
 fn kraus(ks: &[Mat2], b: &Mat2) -> Mat2 {
     let mut out = Mat2 { m: [C64::ZERO; 4] };
