@@ -87,6 +87,26 @@ fn a_failing_cell_is_listed_and_the_others_finish() {
     let keys: Vec<&str> = failed.cells.iter().map(|c| c.cell.as_str()).collect();
     assert_eq!(keys, ["acrobot__vqc__s0__n0", "acrobot__vqc__s1__n0"]);
     assert!(so.contains("cartpole: mean evaluation return"), "{so}");
+    // The report says which cells are missing, and why.
+    ok(cpsbench(&["report", out.to_str().unwrap()]));
+    let md = std::fs::read_to_string(out.join("report/summary.md")).unwrap();
+    assert!(
+        md.contains("**2 cell(s) failed**")
+            && md.contains("`acrobot__vqc__s1__n0`: ")
+            && md.contains("needs exactly 2 actions"),
+        "{md}"
+    );
+    // A merge of the run keeps the failure record.
+    let merged = d.path().join("merged");
+    ok(cpsbench(&[
+        "merge",
+        out.to_str().unwrap(),
+        "--out",
+        merged.to_str().unwrap(),
+    ]));
+    let failed2: cpsbench::results::FailedCells =
+        cpsbench::results::read_json(&merged.join("failed.json")).unwrap();
+    assert_eq!(failed2, failed);
     // A resume keeps the good cells and retries the failed ones.
     let o = matrix(&f, &out, &["--resume"]);
     assert_eq!(o.status.code(), Some(1));

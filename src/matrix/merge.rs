@@ -92,6 +92,35 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> anyhow::Result<(Matrix, usize, boo
         }
     }
     write_summary(&m, out)?;
+    merge_failed(dirs, out)?;
     let complete = m.cells()?.iter().all(|c| cell_complete(out, &c.key));
     Ok((m, copied, complete))
+}
+
+/// `out/failed.json`: every shard's failed cells that no shard finished (first
+/// error per cell), so a merged result still says which cells are missing and
+/// why; removed when there are none.
+fn merge_failed(dirs: &[PathBuf], out: &Path) -> anyhow::Result<()> {
+    let mut cells: Vec<results::FailedCell> = Vec::new();
+    for d in dirs {
+        let p = d.join(results::FAILED);
+        if !p.exists() {
+            continue;
+        }
+        let f: results::FailedCells = results::read_json(&p)?;
+        for c in f.cells {
+            if !cell_complete(out, &c.cell) && !cells.iter().any(|x| x.cell == c.cell) {
+                cells.push(c);
+            }
+        }
+    }
+    let path = out.join(results::FAILED);
+    if cells.is_empty() {
+        if path.exists() {
+            std::fs::remove_file(&path)
+                .map_err(|e| anyhow::anyhow!("cannot remove {}: {e}", path.display()))?;
+        }
+        return Ok(());
+    }
+    crate::io::write_json(&path, &results::FailedCells { cells })
 }

@@ -17,6 +17,28 @@ fn list<T: ToString>(v: &[T]) -> String {
         .join(", ")
 }
 
+/// The cells of `failed.json` with their errors: the tables below cover only
+/// the cells that finished, and a reader must see what is missing.
+fn failed_cells(study: &Study) -> String {
+    let path = study.dir.join(crate::results::FAILED);
+    let Ok(f) = crate::results::read_json::<crate::results::FailedCells>(&path) else {
+        return String::new();
+    };
+    if f.cells.is_empty() {
+        return String::new();
+    }
+    let mut s = format!(
+        "\n**{} cell(s) failed** (`failed.json`); the tables and plots cover only the cells that \
+         finished. `cpsbench matrix … --resume` retries them.\n\n",
+        f.cells.len()
+    );
+    for c in &f.cells {
+        let first = c.error.lines().next().unwrap_or("");
+        let _ = writeln!(s, "- `{}`: {}", c.cell, first);
+    }
+    s
+}
+
 /// The whole `summary.md`.
 pub fn summary_markdown(
     study: &Study,
@@ -65,6 +87,7 @@ pub fn summary_markdown(
             map.join(", ")
         );
     }
+    s.push_str(&failed_cells(study));
     s.push_str(
         "\n**Statistics.** *mean ± std across seeds* is the mean over training seeds of each \
          seed's mean evaluation return, ± the sample standard deviation (n − 1) of those per-seed \
