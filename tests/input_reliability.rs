@@ -101,6 +101,14 @@ fn non_finite_and_out_of_range_plant_values_name_field_and_line() {
 #[test]
 fn plant_files_that_are_not_small_regular_files_are_refused_before_reading() {
     fails_with(&["rollout", "--plant", "/dev/zero"], "not a regular file");
+    fails_with(
+        &["rollout", "--policy", "scripted:/dev/zero"],
+        "cannot read action script /dev/zero: not a regular file",
+    );
+    fails_with(
+        &["train", "--from-config", "/dev/zero"],
+        "cannot read run config /dev/zero: not a regular file",
+    );
     let t = tmpdir();
     let big = t.path().join("big.toml");
     std::fs::write(&big, vec![b'#'; (1 << 20) + 1]).unwrap();

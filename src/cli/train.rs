@@ -245,8 +245,7 @@ pub fn run(a: TrainArgs, given: &[String]) -> anyhow::Result<()> {
                     bad.replace('_', "-")
                 );
             }
-            let text = std::fs::read_to_string(p)
-                .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", p.display()))?;
+            let text = cpsbench::plant::spec::read_text_capped(p, "run config")?;
             let rc: RunConfig =
                 serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
             let sources = if rc.sources.is_empty() {

@@ -141,8 +141,9 @@ impl ScriptedActor {
 
     /// Reads a script file: one action index per line; blank lines and `#` comments ignored.
     pub fn from_file(path: &str, num_actions: usize) -> anyhow::Result<Self> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| anyhow::anyhow!("cannot read action script {path}: {e}"))?;
+        // Capped like plant files: `/dev/zero` or a huge file is refused, not read.
+        let text =
+            crate::plant::spec::read_text_capped(std::path::Path::new(path), "action script")?;
         let mut out = Vec::new();
         for (i, line) in text.lines().enumerate() {
             let t = line.split('#').next().unwrap_or("").trim();
