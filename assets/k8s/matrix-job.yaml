@@ -1,5 +1,6 @@
 # A cpsbench matrix as a Kubernetes Indexed Job: one pod per shard.
 #
+#   docker build -t cpsbench:latest .      # the repository's Dockerfile
 #   kubectl apply -f assets/k8s/matrix-job.yaml
 #
 # Pod k runs shard $JOB_COMPLETION_INDEX of `completions` into /results/shard-k
@@ -20,7 +21,9 @@ spec:
       restartPolicy: OnFailure
       containers:
         - name: cpsbench
-          image: cpsbench:latest # an image with the cpsbench binary and this repository's assets/
+          # Built from the repository's Dockerfile: /usr/local/bin/cpsbench,
+          # /app/envs and /app/assets. Push it where the cluster pulls from.
+          image: cpsbench:latest
           command: ["/bin/sh", "-c"]
           args:
             - >-
