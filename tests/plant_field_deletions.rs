@@ -269,6 +269,9 @@ fn every_one_field_deletion_parses_or_names_file_and_line_and_never_panics() {
     }
     assert!(total.variants > 0 && total.parsed > 0 && total.clean_errors > 0);
     assert!(total.runs_ok > 0);
+    // A plant that builds must not turn NaN within 5 steps: the builder
+    // refuses what the equations cannot take (e.g. a zero pole length).
+    assert_eq!(total.diverged, 0, "variants diverged (listed above)");
     assert_eq!(
         total.parsed + total.clean_errors + total.bad_parses,
         total.variants,

@@ -79,6 +79,13 @@ impl CartPole {
         let slider = &f.joints[slider];
         // The pivot-to-centre distance: the pole's body origin is its centre of mass.
         let length = hinge.anchor_child[0].hypot(hinge.anchor_child[1]);
+        // The equations divide by it: a hinge at the pole's centre (e.g. a
+        // missing `anchor_child`) would turn the first step into NaN.
+        if length <= 0.0 {
+            return Err(bad(
+                "the revolute joint's `anchor_child` must be away from the pole's centre of mass (the pole half-length is its distance), got [0, 0]",
+            ));
+        }
         Ok(CartPole {
             gravity: -f.gravity[1],
             masscart: f.bodies[slider.child].mass,
