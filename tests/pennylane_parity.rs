@@ -3,7 +3,7 @@
 //! gradient methods. The fixture is produced by
 //! `tests/fixtures/pennylane/generate.py`; a missing fixture is a failure, not a skip.
 
-use std::path::PathBuf;
+mod common;
 
 use cpsbench::policy::quantum::{Circuit, GradMethod, Observable};
 
@@ -31,30 +31,15 @@ struct Case {
 }
 
 fn load() -> Fixture {
-    let path =
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/pennylane/vqc_cases.json");
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| {
-        panic!(
-            "cannot read the PennyLane fixture {} ({e}); regenerate it with tests/fixtures/pennylane/generate.py",
-            path.display()
-        )
-    });
-    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+    common::read_fixture(
+        "tests/fixtures/pennylane/vqc_cases.json",
+        "tests/fixtures/pennylane/generate.py",
+    )
 }
 
 /// Asserts elementwise agreement to [`TOL`]; returns the largest difference.
 fn assert_close(what: &str, got: &[f64], want: &[f64]) -> f64 {
-    assert_eq!(got.len(), want.len(), "{what}: length");
-    let mut worst = 0.0f64;
-    for (i, (g, w)) in got.iter().zip(want).enumerate() {
-        let diff = (g - w).abs();
-        assert!(
-            diff < TOL,
-            "{what}[{i}]: ours {g}, PennyLane {w} (diff {diff:.1e})"
-        );
-        worst = worst.max(diff);
-    }
-    worst
+    common::assert_close_to("PennyLane", TOL, what, got, want)
 }
 
 #[test]

@@ -112,3 +112,31 @@ pub fn spawn_matrix(file: &std::path::Path, out: &std::path::Path) -> std::proce
         .spawn()
         .expect("start cpsbench")
 }
+
+/// Reads and parses a committed JSON fixture (`rel` from the crate root);
+/// a missing or malformed one fails, naming the script that regenerates it.
+pub fn read_fixture<T: serde::de::DeserializeOwned>(rel: &str, generator: &str) -> T {
+    let path = manifest(rel);
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| {
+        panic!(
+            "cannot read the fixture {} ({e}); regenerate it with {generator}",
+            path.display()
+        )
+    });
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// Asserts elementwise agreement with a peer's values to `tol`; returns the largest difference.
+pub fn assert_close_to(peer: &str, tol: f64, what: &str, got: &[f64], want: &[f64]) -> f64 {
+    assert_eq!(got.len(), want.len(), "{what}: length");
+    let mut worst = 0.0f64;
+    for (i, (g, w)) in got.iter().zip(want).enumerate() {
+        let diff = (g - w).abs();
+        assert!(
+            diff < tol,
+            "{what}[{i}]: ours {g}, {peer} {w} (diff {diff:.1e})"
+        );
+        worst = worst.max(diff);
+    }
+    worst
+}
