@@ -113,27 +113,36 @@ fn bench_density(c: &mut Criterion) {
         });
     }
     g.finish();
-    let mut g = c.benchmark_group("density_gradient_shift");
-    let (mut dm, theta, obs) = circuit(4);
-    let (mut ev, mut gt, mut ga) = (vec![0.0; 4], vec![0.0; theta.len()], vec![0.0; 12]);
-    let weights = [0.4, -0.4, 0.1, 0.2];
-    let mut i = 0;
-    g.bench_function(BenchmarkId::from_parameter("d4_L3"), |b| {
-        b.iter(|| {
-            i = (i + 1) % obs.len();
-            let angles = obs[i].repeat(3);
-            dm.gradient(
-                black_box(&angles),
-                &theta,
-                &weights,
-                &mut ev,
-                &mut gt,
-                &mut ga,
-            );
-            black_box(gt[0])
-        })
-    });
-    g.finish();
+    for (name, method) in [
+        ("density_gradient_shift", GradMethod::ParameterShift),
+        ("density_gradient_adjoint", GradMethod::Adjoint),
+    ] {
+        let mut g = c.benchmark_group(name);
+        for d in [4, 8] {
+            let (mut dm, theta, obs) = circuit(d);
+            let (mut ev, mut gt) = (vec![0.0; d], vec![0.0; theta.len()]);
+            let mut ga = vec![0.0; dm.num_angles()];
+            let weights: Vec<f64> = (0..d).map(|i| 0.4 - 0.1 * i as f64).collect();
+            let mut i = 0;
+            g.bench_function(BenchmarkId::from_parameter(format!("d{d}_L3")), |b| {
+                b.iter(|| {
+                    i = (i + 1) % obs.len();
+                    let angles = obs[i].repeat(3);
+                    dm.gradient(
+                        black_box(&angles),
+                        &theta,
+                        &weights,
+                        method,
+                        &mut ev,
+                        &mut gt,
+                        &mut ga,
+                    );
+                    black_box(gt[0])
+                })
+            });
+        }
+        g.finish();
+    }
 }
 
 criterion_group! {

@@ -18,6 +18,7 @@ use crate::noise::NoiseConfig;
 use crate::plant::spec::SuccessRule;
 use crate::plant::{Backend, Env, PlantSpec};
 use crate::policy::Inference;
+use crate::policy::quantum::GateNoise;
 use crate::rng;
 
 /// Aggregate of M evaluation rollouts at one σ.
@@ -38,6 +39,10 @@ pub struct EvalSummary {
     pub mean_length: f64,
     /// Whether actions were the argmax (true) or sampled (false).
     pub greedy: bool,
+    /// Label of the hardware-noise level the VQC ran under (empty: the
+    /// policy's own setting; see [`EvalSetup::hardware`]).
+    #[serde(skip_serializing_if = "String::is_empty", default)]
+    pub gate_noise: String,
     /// Per-episode returns, in episode order.
     #[serde(skip_serializing_if = "Vec::is_empty", default)]
     pub returns: Vec<f64>,
@@ -73,6 +78,49 @@ pub struct EvalSetup {
     pub seed: u64,
     /// Argmax actions instead of sampled ones.
     pub greedy: bool,
+    /// Hardware noise to run a VQC policy under (`None`: as it is).
+    pub hardware: Option<HardwareLevel>,
+}
+
+/// One level of a hardware-noise sweep: the rates a VQC's circuit runs under
+/// and the label that names them in result files.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HardwareLevel {
+    /// How result files and tables name this level (a device name, or the
+    /// non-zero rates, e.g. `p2=0.01 readout=0.02`).
+    pub label: String,
+    /// The rates.
+    pub noise: GateNoise,
+}
+
+impl HardwareLevel {
+    /// A level named by its non-zero rates (`noiseless` when there are none).
+    pub fn from_rates(noise: GateNoise) -> Self {
+        HardwareLevel {
+            label: compact_label(&noise),
+            noise,
+        }
+    }
+}
+
+/// `p2=0.01 readout=0.02`: the non-zero fields of a noise model in its
+/// inline-table order, or `noiseless`.
+pub fn compact_label(noise: &GateNoise) -> String {
+    let text = noise.to_string();
+    let parts: Vec<String> = text
+        .trim_matches(|c| c == '{' || c == '}')
+        .split(',')
+        .filter_map(|kv| {
+            let (k, v) = kv.split_once('=')?;
+            let v = v.trim();
+            (v.parse::<f64>().ok() != Some(0.0)).then(|| format!("{}={v}", k.trim()))
+        })
+        .collect();
+    if parts.is_empty() {
+        "noiseless".into()
+    } else {
+        parts.join(" ")
+    }
 }
 
 impl EvalSetup {
@@ -104,6 +152,9 @@ pub fn evaluate_episode(
     e: usize,
     observer: &mut dyn Observer,
 ) -> anyhow::Result<Episode> {
+    if let Some(h) = &setup.hardware {
+        policy.set_gate_noise(h.noise)?;
+    }
     let s = setup.episode_seed(e);
     let mut actor = PolicyActor::new(
         policy,
@@ -153,6 +204,10 @@ pub fn evaluate(
         success_rate: successes as f64 / episodes as f64,
         mean_length,
         greedy: setup.greedy,
+        gate_noise: setup
+            .hardware
+            .as_ref()
+            .map_or_else(String::new, |h| h.label.clone()),
         returns,
         lengths,
     })

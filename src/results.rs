@@ -64,6 +64,9 @@ pub use status::{Done, FailedCell, FailedCells, FileCheck, LockHolder, hex_hash}
 pub trait CsvRow: Serialize + Sized {
     /// Header of the file, in column order.
     const COLUMNS: &'static [&'static str];
+    /// Columns of [`CsvRow::COLUMNS`] that files written before them lack:
+    /// readers accept their absence (the field then takes its serde default).
+    const OPTIONAL: &'static [&'static str] = &[];
     /// Reads one record, matching its columns by name against `header`.
     fn from_record(rec: &StringRecord, header: &StringRecord) -> csv::Result<Self>;
 }
@@ -72,8 +75,12 @@ pub trait CsvRow: Serialize + Sized {
 /// field name.
 macro_rules! flat_csv_row {
     ($t:ty, $columns:expr) => {
+        flat_csv_row!($t, $columns, &[]);
+    };
+    ($t:ty, $columns:expr, $optional:expr) => {
         impl CsvRow for $t {
             const COLUMNS: &'static [&'static str] = $columns;
+            const OPTIONAL: &'static [&'static str] = $optional;
             fn from_record(rec: &StringRecord, header: &StringRecord) -> csv::Result<Self> {
                 rec.deserialize(Some(header))
             }
@@ -136,7 +143,7 @@ pub struct RewardLogReturn {
 flat_csv_row!(RewardLogReturn, &["return"]);
 
 /// The columns of `eval.csv` (also the middle columns of `summary.csv`).
-const EVAL_COLUMNS: [&str; 7] = [
+const EVAL_COLUMNS: [&str; 8] = [
     "sigma",
     "episodes",
     "greedy",
@@ -144,7 +151,11 @@ const EVAL_COLUMNS: [&str; 7] = [
     "std_return",
     "success_rate",
     "mean_length",
+    "gate_noise",
 ];
+
+/// Columns added after the first result files were written.
+const GATE_NOISE_OPTIONAL: &[&str] = &["gate_noise"];
 
 /// One row of `eval.csv`: the M evaluation episodes of a cell at one σ.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -168,9 +179,14 @@ pub struct EvalRow {
     /// Mean episode length.
     #[serde(serialize_with = "ser_f64")]
     pub mean_length: f64,
+    /// The VQC's hardware-noise level of a matrix's `eval_gate_noise` sweep
+    /// (its label); empty when the matrix has no such sweep or the agent is
+    /// not a VQC.
+    #[serde(default)]
+    pub gate_noise: String,
 }
 
-flat_csv_row!(EvalRow, &EVAL_COLUMNS);
+flat_csv_row!(EvalRow, &EVAL_COLUMNS, GATE_NOISE_OPTIONAL);
 
 /// One row of `eval_episodes.csv`: one evaluation episode.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -185,13 +201,20 @@ pub struct EvalEpisodeRow {
     pub ret: f64,
     /// Steps.
     pub length: usize,
+    /// Hardware-noise level label, as in [`EvalRow::gate_noise`].
+    #[serde(default)]
+    pub gate_noise: String,
 }
 
-flat_csv_row!(EvalEpisodeRow, &["sigma", "episode", "return", "length"]);
+flat_csv_row!(
+    EvalEpisodeRow,
+    &["sigma", "episode", "return", "length", "gate_noise"],
+    GATE_NOISE_OPTIONAL
+);
 
 /// The header `summary.csv` carries: [`SummaryCell`], [`EvalRow`] and
 /// [`TrainTotals`] columns; readers check that every column is present.
-pub const SUMMARY_COLUMNS: [&str; 16] = concat([
+pub const SUMMARY_COLUMNS: [&str; 17] = concat([
     &["cell", "plant", "agent", "seed", "train_noise"],
     &EVAL_COLUMNS,
     &[
@@ -266,6 +289,7 @@ pub struct SummaryRow {
 
 impl CsvRow for SummaryRow {
     const COLUMNS: &'static [&'static str] = &SUMMARY_COLUMNS;
+    const OPTIONAL: &'static [&'static str] = GATE_NOISE_OPTIONAL;
 
     fn from_record(rec: &StringRecord, header: &StringRecord) -> csv::Result<Self> {
         // Each part picks its own columns by name from the same record.
@@ -359,7 +383,7 @@ pub fn parse_csv<R: CsvRow>(text: &str, source: &str) -> anyhow::Result<Vec<R>> 
     let missing: Vec<&str> = R::COLUMNS
         .iter()
         .copied()
-        .filter(|c| !header.iter().any(|h| h == *c))
+        .filter(|c| !R::OPTIONAL.contains(c) && !header.iter().any(|h| h == *c))
         .collect();
     if !missing.is_empty() {
         bail!(
@@ -450,6 +474,7 @@ mod tests {
                 std_return: 99.65231589882885,
                 success_rate: 0.81,
                 mean_length: 460.456,
+                gate_noise: String::new(),
             },
             train: TrainTotals {
                 num_params: 4610,
@@ -470,8 +495,8 @@ mod tests {
     #[test]
     fn columns_are_the_serde_field_names() {
         check_columns::<RewardLogRow>("0,1.0,1,0.0,0.0,0.0,1");
-        check_columns::<EvalRow>("0.0,1,true,1.0,0.0,1.0,1.0");
-        check_columns::<EvalEpisodeRow>("0.0,0,1.0,1");
+        check_columns::<EvalRow>("0.0,1,true,1.0,0.0,1.0,1.0,p2=0.01");
+        check_columns::<EvalEpisodeRow>("0.0,0,1.0,1,");
         let row = summary_row();
         let parts = [
             serde_header(&row.cell),
@@ -483,7 +508,7 @@ mod tests {
 
     #[test]
     fn floats_are_written_as_shortest_repr_and_round_trip() {
-        let line = "cartpole__mlp-64__s0__n0,cartpole,mlp-64,0,0.0,0.02,500,false,460.456,99.65231589882885,0.81,460.456,4610,400,164218,479.3";
+        let line = "cartpole__mlp-64__s0__n0,cartpole,mlp-64,0,0.0,0.02,500,false,460.456,99.65231589882885,0.81,460.456,,4610,400,164218,479.3";
         let text = format!("{}\n{line}\n", SUMMARY_COLUMNS.join(","));
         assert_eq!(csv_text(&[summary_row()]), text);
         let back: Vec<SummaryRow> = parse_csv(&text, "summary.csv").unwrap();
@@ -494,11 +519,32 @@ mod tests {
             episode: 3,
             ret: f64::NAN,
             length: 2,
+            gate_noise: String::new(),
         };
         assert_eq!(
             csv_text(&[row]),
-            "sigma,episode,return,length\n1000000000000000.0,3,NaN,2\n"
+            "sigma,episode,return,length,gate_noise\n1000000000000000.0,3,NaN,2,\n"
         );
+    }
+
+    /// Files written before the `gate_noise` column still read: the column
+    /// is optional and defaults to empty; any other missing column is an error.
+    #[test]
+    fn files_without_the_gate_noise_column_still_read() {
+        let old: Vec<&str> = SUMMARY_COLUMNS
+            .iter()
+            .copied()
+            .filter(|c| *c != "gate_noise")
+            .collect();
+        let line = "cartpole__mlp-64__s0__n0,cartpole,mlp-64,0,0.0,0.02,500,false,460.456,99.65231589882885,0.81,460.456,4610,400,164218,479.3";
+        let rows: Vec<SummaryRow> =
+            parse_csv(&format!("{}\n{line}\n", old.join(",")), "old").unwrap();
+        assert_eq!(rows, vec![summary_row()]);
+        let eps: Vec<EvalEpisodeRow> =
+            parse_csv("sigma,episode,return,length\n0.1,0,12.0,12\n", "old").unwrap();
+        assert_eq!(eps[0].gate_noise, "");
+        let e = parse_csv::<EvalRow>("sigma,episodes\n0.1,3\n", "old").unwrap_err();
+        assert!(format!("{e:#}").contains("greedy"), "{e:#}");
     }
 
     /// What training writes today reads back into [`RewardLogRow`] and is

@@ -6,7 +6,7 @@
 
 mod common;
 
-use cpsbench::policy::quantum::{DensityCircuit, GateNoise, Observable};
+use cpsbench::policy::quantum::{DensityCircuit, GateNoise, GradMethod, Observable};
 
 const TOL: f64 = 1e-10;
 
@@ -77,18 +77,23 @@ fn matches_pennylane_default_mixed() {
         for (o, obs) in observables.iter().enumerate() {
             let mut weights = vec![0.0; k];
             weights[o] = 1.0;
-            let mut gt = vec![f64::NAN; theta.len()];
-            let mut ga = vec![f64::NAN; angles.len()];
-            let mut ev2 = vec![0.0; k];
-            circuit.gradient(&angles, &theta, &weights, &mut ev2, &mut gt, &mut ga);
-            assert_eq!(ev, ev2, "{}: gradient's expectations", case.name);
             let (want_t, want_a) = match obs {
                 Observable::Z(i) => (&case.jac_z_theta[*i], &case.jac_z_angles[*i]),
                 Observable::ZAll => (&case.jac_zall_theta, &case.jac_zall_angles),
             };
-            let dt = assert_close(&format!("{}: d<{obs:?}>/dtheta", case.name), &gt, want_t);
-            let da = assert_close(&format!("{}: d<{obs:?}>/dangles", case.name), &ga, want_a);
-            worst_jac = worst_jac.max(dt).max(da);
+            for method in [GradMethod::ParameterShift, GradMethod::Adjoint] {
+                let mut gt = vec![f64::NAN; theta.len()];
+                let mut ga = vec![f64::NAN; angles.len()];
+                let mut ev2 = vec![0.0; k];
+                circuit.gradient(
+                    &angles, &theta, &weights, method, &mut ev2, &mut gt, &mut ga,
+                );
+                assert_eq!(ev, ev2, "{}: gradient's expectations", case.name);
+                let what = format!("{} ({method:?})", case.name);
+                let dt = assert_close(&format!("{what}: d<{obs:?}>/dtheta"), &gt, want_t);
+                let da = assert_close(&format!("{what}: d<{obs:?}>/dangles"), &ga, want_a);
+                worst_jac = worst_jac.max(dt).max(da);
+            }
         }
         let noisy = !case.noise.is_noiseless();
         paper |= d == 4 && l == 3 && !case.reupload && noisy;

@@ -229,6 +229,7 @@ fn eval_recordings_replay_exactly_the_scored_episodes() {
         sigma_index: 1,
         seed,
         greedy: false,
+        hardware: None,
     };
     let summary = cpsbench::eval::evaluate(policy.as_mut(), &setup, 12).unwrap();
     let picks = record::best_worst_median(&summary.returns);

@@ -8,6 +8,7 @@ use clap::Args;
 use super::{FaultArgs, errors, values};
 use cpsbench::eval::{self, EvalSummary};
 use cpsbench::plant::{Backend, PlantSpec, spec};
+use cpsbench::policy::quantum::{self, GateNoise};
 use cpsbench::policy::{Inference, onnx, store};
 use cpsbench::train::TrainConfig;
 
@@ -44,9 +45,67 @@ pub struct EvalArgs {
     /// one `eval_seed<S>_sigma<σ>.rrd` per seed and σ. Open one with `cpsbench replay FILE.rrd`.
     #[arg(long, value_name = "DIR")]
     pub record: Option<PathBuf>,
+    /// Quantum hardware noise for a VQC policy.
+    #[command(flatten)]
+    pub quantum: QuantumArgs,
     /// Other noise and fault settings applied during evaluation.
     #[command(flatten)]
     pub faults: FaultArgs,
+}
+
+/// Hardware-noise flags of `eval` and `act`: they replace, for this run, the
+/// noise model and shots a VQC policy was trained with.
+#[derive(Debug, Args)]
+pub struct QuantumArgs {
+    /// Run the VQC's circuit under this hardware noise, a TOML inline table:
+    /// `{p1 = 0.001, p2 = 0.01, gamma = 0, lambda = 0, readout = 0.02}` (depolarizing after
+    /// one-/two-qubit gates, amplitude and phase damping after every gate, readout bit flip;
+    /// missing rates are 0; `{}` is noiseless). Default: the noise the policy was trained with.
+    #[arg(long, value_name = "TABLE", value_parser = values::gate_noise)]
+    pub gate_noise: Option<GateNoise>,
+    /// Run the VQC's circuit under a device model: a name from `cpsbench devices` or a device
+    /// .toml file (instead of --gate-noise).
+    #[arg(long, value_name = "NAME|FILE", conflicts_with = "gate_noise")]
+    pub device: Option<String>,
+    /// Estimate each VQC readout from N shots, sampled from the (noisy) measured distribution.
+    /// Default: the policy's own setting (exact expectations unless trained with shots).
+    #[arg(long, value_name = "N")]
+    pub shots: Option<u32>,
+}
+
+impl QuantumArgs {
+    /// Applies the flags that are given to `policy`; returns a description of
+    /// the noise for the run's header, if any flag changed it.
+    pub fn apply(&self, policy: &mut dyn Inference) -> anyhow::Result<Option<String>> {
+        let noise = match (&self.gate_noise, &self.device) {
+            (Some(n), _) => Some((*n, n.to_string())),
+            (None, Some(d)) => {
+                let dev =
+                    quantum::resolve_device(d).map_err(|e| anyhow::anyhow!("--device: {e:#}"))?;
+                Some((dev.noise, format!("device {} {}", dev.name, dev.noise)))
+            }
+            (None, None) => None,
+        };
+        let mut what = Vec::new();
+        if let Some((n, label)) = noise {
+            let flag = if self.device.is_some() {
+                "--device"
+            } else {
+                "--gate-noise"
+            };
+            policy
+                .set_gate_noise(n)
+                .map_err(|e| anyhow::anyhow!("{flag}: {e:#}"))?;
+            what.push(format!("gate noise {label}"));
+        }
+        if let Some(s) = self.shots {
+            policy
+                .set_shots(Some(s))
+                .map_err(|e| anyhow::anyhow!("--shots: {e:#}"))?;
+            what.push(format!("{s} shots"));
+        }
+        Ok((!what.is_empty()).then(|| what.join(", ")))
+    }
 }
 
 /// An opened policy file: the policy, its plant, and the training options it was made with.
@@ -120,6 +179,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
         spec,
         train: tc,
     } = open_policy(&a.policy, a.plant.as_deref())?;
+    let hardware = a.quantum.apply(policy.as_mut())?;
     let backend = a
         .backend
         .or(tc.as_ref().map(|t| t.backend))
@@ -153,6 +213,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
                 sigma_index: j,
                 seed: *seed,
                 greedy: a.greedy,
+                hardware: None,
             };
             let r =
                 eval::evaluate(policy.as_mut(), &setup, a.episodes).map_err(errors::noise_flags)?;
@@ -199,7 +260,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
                     "sigma": r.sigma, "seed": seed, "episodes": r.episodes,
                     "mean_return": r.mean_return, "std_return": r.std_return,
                     "success_rate": r.success_rate, "mean_length": r.mean_length,
-                    "greedy": r.greedy,
+                    "greedy": r.greedy, "hardware": hardware,
                 })
             })
             .collect();
@@ -221,6 +282,9 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
             },
             a.episodes
         );
+        if let Some(h) = &hardware {
+            println!("VQC circuit: {h}");
+        }
         println!("| seed | σ | mean return ± std | success rate | mean length |");
         println!("|---|---|---|---|---|");
         for (seed, r) in &rows {
@@ -248,6 +312,12 @@ pub struct ActArgs {
     /// The observation, as a comma list in the plant's observation order.
     #[arg(long, allow_hyphen_values = true)]
     pub obs: String,
+    /// Quantum hardware noise for a VQC policy.
+    #[command(flatten)]
+    pub quantum: QuantumArgs,
+    /// Seed of the shot sampling (with --shots); without --shots the output is exact.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
 }
 
 /// Runs `cpsbench act`: prints π(·|obs) (and a VQC's raw readout) as JSON.
@@ -269,6 +339,7 @@ pub fn run_act(a: ActArgs) -> anyhow::Result<()> {
     if let Some(x) = obs.iter().find(|x| !x.is_finite()) {
         anyhow::bail!("--obs values must be finite numbers, got {x}");
     }
+    let hardware = a.quantum.apply(policy.as_mut())?;
     let p = policy.as_mut();
     if obs.len() != p.obs_dim() {
         anyhow::bail!(
@@ -278,7 +349,10 @@ pub fn run_act(a: ActArgs) -> anyhow::Result<()> {
         );
     }
     let mut logits = vec![0.0; p.num_actions()];
-    p.logits(&obs, None, &mut logits);
+    // Shots are sampled only from a readout stream; without one the readout is exact.
+    let mut shots_rng = cpsbench::rng::stream(a.seed, "act-readout");
+    let noise = a.quantum.shots.is_some().then_some(&mut shots_rng);
+    p.logits(&obs, noise, &mut logits);
     let mut probs = vec![0.0; logits.len()];
     cpsbench::policy::softmax(&logits, &mut probs);
     let mut out = serde_json::json!({
@@ -290,6 +364,9 @@ pub fn run_act(a: ActArgs) -> anyhow::Result<()> {
     });
     if let Some(r) = p.last_readout() {
         out["readout"] = serde_json::json!(r);
+    }
+    if let Some(h) = hardware {
+        out["hardware"] = serde_json::json!(h);
     }
     println!("{}", serde_json::to_string_pretty(&out)?);
     Ok(())

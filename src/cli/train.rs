@@ -121,6 +121,19 @@ pub struct TrainFlags {
     #[arg(long, value_parser = values::grad())]
     #[serde(skip_serializing_if = "Option::is_none")]
     pub grad: Option<GradMethod>,
+    /// VQC hardware noise while training, a TOML inline table: `{p1 = 0.001, p2 = 0.01,
+    /// gamma = 0, lambda = 0, readout = 0.02}` (depolarizing after one-/two-qubit gates,
+    /// amplitude and phase damping after every gate, readout bit flip; missing rates are 0;
+    /// optional thermal relaxation `t1_us`, `t2_us`, `gate_time_1q_ns`, `gate_time_2q_ns`).
+    /// The circuit then runs on the density-matrix simulator.
+    #[arg(long, value_name = "TABLE", value_parser = values::gate_noise)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gate_noise: Option<cpsbench::policy::quantum::GateNoise>,
+    /// VQC hardware noise from a device model: a name from `cpsbench devices` or a device
+    /// .toml file (instead of --gate-noise).
+    #[arg(long, value_name = "NAME|FILE")]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub device: Option<String>,
     /// Training-time observation noise σ (ε ~ N(0, σ²I)).
     #[arg(long, allow_negative_numbers = true)]
     #[serde(skip_serializing_if = "Option::is_none")]

@@ -92,6 +92,12 @@ pub fn grad() -> impl TypedValueParser<Value = GradMethod> {
     serde_enum(GRADS)
 }
 /// Parser for [`DropoutFallback`].
+/// A VQC hardware-noise model as a TOML inline table, e.g.
+/// `{p1 = 0.001, p2 = 0.01, readout = 0.02}`.
+pub fn gate_noise(text: &str) -> Result<cpsbench::policy::quantum::GateNoise, String> {
+    cpsbench::policy::quantum::parse_gate_noise(text).map_err(|e| format!("{e:#}"))
+}
+
 pub fn dropout_fallback() -> impl TypedValueParser<Value = DropoutFallback> {
     serde_enum(FALLBACKS)
 }

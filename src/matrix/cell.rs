@@ -8,13 +8,13 @@ use std::time::Instant;
 
 use super::store;
 use super::{Cell, Matrix, RecordMode};
-use crate::eval;
+use crate::eval::{self, HardwareLevel};
 use crate::noise::NoiseConfig;
 use crate::plant::{PlantSpec, spec};
 use crate::policy::Inference;
 use crate::policy::onnx::OnnxPolicy;
 use crate::results::Timing;
-use crate::train;
+use crate::train::{self, AgentKind};
 
 /// Outcome of one cell.
 #[derive(Debug, Clone)]
@@ -110,8 +110,31 @@ fn run_onnx_cell(
     ))
 }
 
-/// Evaluates `policy` at every σ of the matrix (and records, if the matrix
-/// says so, into `dir`). Returns the evaluations, their wall seconds and steps.
+/// The evaluation conditions of a cell, in result-file order: every σ; for a
+/// VQC agent of a matrix with a hardware sweep, every σ under the sweep's
+/// first level, then every further level at the first σ (a level × σ grid
+/// would multiply the evaluation cost for little: σ and gate noise are
+/// studied one at a time).
+fn conditions(m: &Matrix, cell: &Cell) -> Vec<(Option<HardwareLevel>, usize, f64)> {
+    let quantum = cell.onnx.is_none() && cell.config.agent == AgentKind::Quantum;
+    let first = m.eval_hardware.first().filter(|_| quantum);
+    let mut out: Vec<(Option<HardwareLevel>, usize, f64)> = m
+        .eval_noise
+        .iter()
+        .enumerate()
+        .map(|(j, s)| (first.cloned(), j, *s))
+        .collect();
+    if first.is_some() {
+        for h in &m.eval_hardware[1..] {
+            out.push((Some(h.clone()), 0, m.eval_noise[0]));
+        }
+    }
+    out
+}
+
+/// Evaluates `policy` under every condition of the cell (and records, if the
+/// matrix says so, into `dir`). Returns the evaluations, their wall seconds
+/// and steps.
 fn evaluate_cell(
     m: &Matrix,
     cell: &Cell,
@@ -122,25 +145,29 @@ fn evaluate_cell(
     let t_eval = Instant::now();
     let mut evals = Vec::new();
     let mut eval_steps = 0usize;
-    for (j, s) in m.eval_noise.iter().enumerate() {
-        let setup = eval_setup(m, cell, spec, j, *s);
+    let conditions = conditions(m, cell);
+    for (h, j, s) in &conditions {
+        let setup = eval_setup(m, cell, spec, *j, *s, h.clone());
         let r = eval::evaluate(policy, &setup, m.eval_episodes)?;
         eval_steps += r.lengths.iter().sum::<usize>();
         evals.push(r);
     }
     if m.record == RecordMode::BestWorst {
-        record_cell(m, cell, spec, policy, &evals, dir)?;
+        record_cell(m, cell, spec, policy, &conditions, &evals, dir)?;
     }
     Ok((evals, t_eval.elapsed().as_secs_f64(), eval_steps))
 }
 
-/// The evaluation condition of a cell at σ (index `j` of the sweep).
+/// The evaluation condition of a cell at σ (index `j` of the sweep), under
+/// hardware level `hardware`. Episode seeds do not depend on the level, so
+/// every level sees the same episodes (common random numbers).
 fn eval_setup(
     m: &Matrix,
     cell: &Cell,
     spec: &Arc<PlantSpec>,
     j: usize,
     sigma: f64,
+    hardware: Option<HardwareLevel>,
 ) -> eval::EvalSetup {
     eval::EvalSetup {
         spec: spec.clone(),
@@ -150,27 +177,33 @@ fn eval_setup(
         sigma_index: j,
         seed: cell.eval_seed,
         greedy: m.greedy,
+        hardware,
     }
 }
 
-/// Records, per σ, the best, worst and median evaluation episode of a cell into
-/// `eval_sigma<σ>.rrd` (re-running those episodes from their seeds), so a big
-/// matrix stays at a few hundred kB of recordings per cell and σ.
+/// Records, per condition, the best, worst and median evaluation episode of a
+/// cell into `eval_sigma<σ>.rrd` (`eval_<level>_sigma<σ>.rrd` under a hardware
+/// level), re-running those episodes from their seeds, so a big matrix stays
+/// at a few hundred kB of recordings per cell and condition.
 fn record_cell(
     m: &Matrix,
     cell: &Cell,
     spec: &Arc<PlantSpec>,
     policy: &mut dyn Inference,
+    conditions: &[(Option<HardwareLevel>, usize, f64)],
     evals: &[eval::EvalSummary],
     dir: &Path,
 ) -> anyhow::Result<()> {
-    for (j, r) in evals.iter().enumerate() {
+    for ((h, j, sigma), r) in conditions.iter().zip(evals) {
         let picks = crate::record::best_worst_median_labeled(&r.returns);
+        let under = h
+            .as_ref()
+            .map_or_else(String::new, |h| format!(" under {}", h.label));
         let meta = crate::record::RecordMeta {
             agent: cell.agent.clone(),
             seed: cell.seed,
             title: format!(
-                "{} at σ = {} (best, worst, median of {})",
+                "{} at σ = {}{under} (best, worst, median of {})",
                 cell.key, r.sigma, r.episodes
             ),
             episode_labels: picks.iter().map(|(_, l)| l.clone()).collect(),
@@ -180,9 +213,27 @@ fn record_cell(
             ],
         };
         let episodes: Vec<usize> = picks.iter().map(|(i, _)| *i).collect();
-        let path = dir.join(format!("eval_sigma{}.rrd", r.sigma));
-        let setup = eval_setup(m, cell, spec, j, r.sigma);
+        let stem = match h {
+            Some(h) => format!("eval_{}_sigma{}", file_safe(&h.label), r.sigma),
+            None => format!("eval_sigma{}", r.sigma),
+        };
+        let path = dir.join(format!("{stem}.rrd"));
+        let setup = eval_setup(m, cell, spec, *j, *sigma, h.clone());
         crate::record::record_eval_episodes(&path, policy, &setup, &episodes, &meta)?;
     }
     Ok(())
+}
+
+/// A label as a file-name part: letters, digits, `.` and `-` kept, the rest `_`.
+fn file_safe(label: &str) -> String {
+    label
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '.' || c == '-' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
 }

@@ -7,6 +7,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use crate::eval::HardwareLevel;
 use crate::plant::spec;
 use crate::policy::onnx::OnnxPolicy;
 use crate::train::TrainConfig;
@@ -57,6 +58,13 @@ pub struct MatrixSection {
     /// Recordings per cell.
     #[serde(default)]
     pub record: RecordMode,
+    /// Hardware-noise levels every VQC agent is evaluated at: a device name
+    /// or file (`"ibm-fez"`), or a rate table (`{p2 = 0.01, readout = 0.02}`,
+    /// optionally with `name = "…"` as its label). The first level is used at
+    /// every σ of `eval_noise`, the others at its first σ. Other agents are
+    /// evaluated once per σ, as without this list.
+    #[serde(default)]
+    pub eval_gate_noise: Vec<toml::Value>,
 }
 
 fn zero_list() -> Vec<f64> {
@@ -113,9 +121,54 @@ pub struct Matrix {
     /// Recording mode.
     #[serde(default)]
     pub record: RecordMode,
+    /// Hardware-noise levels of the VQC evaluation sweep (empty: none).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub eval_hardware: Vec<HardwareLevel>,
+}
+
+/// Resolves one entry of `eval_gate_noise` (`what` names it in errors).
+fn hardware_level(v: &toml::Value, what: &str) -> anyhow::Result<HardwareLevel> {
+    match v {
+        toml::Value::String(device) => {
+            let d = crate::policy::quantum::resolve_device(device)
+                .map_err(|e| anyhow::anyhow!("{what}: device {device:?}: {e:#}"))?;
+            Ok(HardwareLevel {
+                label: d.name,
+                noise: d.noise,
+            })
+        }
+        toml::Value::Table(t) => {
+            let mut t = t.clone();
+            let name = match t.remove("name") {
+                None => None,
+                Some(toml::Value::String(n)) if !n.trim().is_empty() => Some(n),
+                Some(other) => {
+                    anyhow::bail!("{what}: `name` must be a non-empty string, got {other}")
+                }
+            };
+            let noise =
+                crate::policy::quantum::parse_gate_noise(&toml::Value::Table(t).to_string())
+                    .map_err(|e| anyhow::anyhow!("{what}: {e:#}"))?;
+            let mut level = HardwareLevel::from_rates(noise);
+            if let Some(n) = name {
+                level.label = n;
+            }
+            Ok(level)
+        }
+        other => anyhow::bail!(
+            "{what}: expected a device name or a table of rates like {{p2 = 0.01}}, got {other}"
+        ),
+    }
 }
 
 impl Matrix {
+    /// Whether a result row with hardware-noise label `label` belongs in the
+    /// main tables: rows without a level, and the first level of the sweep
+    /// (the others are the hardware-noise study's).
+    pub fn is_main_level(&self, label: &str) -> bool {
+        label.is_empty() || self.eval_hardware.first().is_some_and(|l| l.label == label)
+    }
+
     /// Reads and validates a matrix file.
     pub fn from_path(path: &Path) -> anyhow::Result<Self> {
         // Size-capped and regular files only: `/dev/zero` must not read forever.
@@ -172,6 +225,18 @@ impl Matrix {
         if m.eval_episodes == 0 {
             return Err(bad("`matrix.eval_episodes` must be at least 1".into()));
         }
+        let mut eval_hardware: Vec<HardwareLevel> = Vec::new();
+        for (i, v) in m.eval_gate_noise.iter().enumerate() {
+            let level = hardware_level(v, &format!("`matrix.eval_gate_noise[{i}]`"))
+                .map_err(|e| bad(format!("{e:#}")))?;
+            if eval_hardware.iter().any(|l| l.label == level.label) {
+                return Err(bad(format!(
+                    "`matrix.eval_gate_noise[{i}]`: the label `{}` is listed twice (give a table `name`)",
+                    level.label
+                )));
+            }
+            eval_hardware.push(level);
+        }
         let mut specs = Vec::new();
         for p in &m.plants {
             specs.push(spec::resolve(p).map_err(|e| bad(format!("plant `{p}`: {e:#}")))?);
@@ -199,6 +264,7 @@ impl Matrix {
             greedy: m.greedy,
             paper: m.paper,
             record: m.record,
+            eval_hardware,
         };
         let cells = matrix.cells()?;
         let mut seen = BTreeMap::new();

@@ -124,6 +124,7 @@ pub fn eval_rows(evals: &[EvalSummary]) -> Vec<EvalRow> {
             std_return: r.std_return,
             success_rate: r.success_rate,
             mean_length: r.mean_length,
+            gate_noise: r.gate_noise.clone(),
         })
         .collect()
 }
@@ -143,6 +144,7 @@ fn eval_episode_rows(evals: &[EvalSummary]) -> Vec<EvalEpisodeRow> {
                 episode: e,
                 ret: *ret,
                 length: *len,
+                gate_noise: r.gate_noise.clone(),
             });
         }
     }

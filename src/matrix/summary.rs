@@ -58,7 +58,10 @@ pub fn text_summary(m: &Matrix, out: &Path) -> anyhow::Result<String> {
     let rows: Vec<SummaryRow> = results::read_csv(&out.join(results::SUMMARY))?;
     // Keyed by σ as written, so the lookup below matches exactly what is in the file.
     let mut by: BTreeMap<(String, String, String), Vec<f64>> = BTreeMap::new();
-    for r in rows {
+    for r in rows
+        .into_iter()
+        .filter(|r| m.is_main_level(&r.eval.gate_noise))
+    {
         by.entry((r.cell.plant, r.cell.agent, fmt_f64(r.eval.sigma)))
             .or_default()
             .push(r.eval.mean_return);

@@ -71,6 +71,27 @@ pub trait Inference: Send {
     fn last_readout(&self) -> Option<&[f64]> {
         None
     }
+
+    /// Runs a quantum policy's circuit under the hardware noise `noise` from
+    /// now on (the noiseless model returns it to the exact statevector
+    /// simulator). Other policies have no circuit and refuse.
+    fn set_gate_noise(&mut self, noise: quantum::GateNoise) -> anyhow::Result<()> {
+        let _ = noise;
+        anyhow::bail!(
+            "a gate-noise model applies to quantum (VQC) policies only; this is a {} policy",
+            self.kind()
+        )
+    }
+
+    /// Sets how many shots a quantum policy's noisy readout estimates each
+    /// expectation from (`None`: exact expectations). Other policies refuse.
+    fn set_shots(&mut self, shots: Option<u32>) -> anyhow::Result<()> {
+        let _ = shots;
+        anyhow::bail!(
+            "shots apply to quantum (VQC) policies only; this is a {} policy",
+            self.kind()
+        )
+    }
 }
 
 /// A differentiable stochastic policy over a discrete action set: an

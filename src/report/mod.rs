@@ -24,6 +24,7 @@
 //! figure, `paper.rs` holds the paper's numbers and `format.rs` the number formats.
 
 mod format;
+pub mod hardware;
 mod markdown;
 mod paper;
 pub mod plots;
@@ -67,13 +68,27 @@ pub fn write_report(dir: &Path) -> anyhow::Result<ReportSummary> {
     let mut files = Vec::new();
     let md_path = out.join("summary.md");
     let plot_names = plots::plot_file_stems(&study);
-    crate::io::write_text(
-        &md_path,
-        &markdown::summary_markdown(&study, paper, &plot_names),
-    )?;
+    let hw = hardware::hardware_plants(&study)?;
+    // The same per-plant suffix as the other figures' stems.
+    let hw_stems: std::collections::BTreeMap<String, String> = study
+        .plants
+        .iter()
+        .zip(&plot_names)
+        .filter(|(p, _)| hw.iter().any(|h| h.plant == p.name))
+        .map(|(p, st)| {
+            let suffix = st.efficiency.trim_start_matches("efficiency");
+            (p.name.clone(), format!("hardware_noise{suffix}"))
+        })
+        .collect();
+    let mut md = markdown::summary_markdown(&study, paper, &plot_names);
+    md.push_str(&hardware::section(&hw, &hw_stems));
+    crate::io::write_text(&md_path, &md)?;
     files.push(md_path);
     for (plant, stems) in study.plants.iter().zip(&plot_names) {
         files.extend(plots::write_plots(&study, plant, paper, &out, stems)?);
+    }
+    for h in &hw {
+        files.extend(plots::write_hardware_plot(h, &out, &hw_stems[&h.plant])?);
     }
     let text = markdown::terminal_summary(&study, paper, &out, files.len());
     Ok(ReportSummary {

@@ -77,6 +77,9 @@ pub struct Study {
     pub sigmas: Vec<f64>,
     /// Per plant, in the matrix's plant order.
     pub plants: Vec<PlantResults>,
+    /// Every `summary.csv` row of the VQC hardware-noise sweep (all levels,
+    /// the first included); empty without `eval_gate_noise`.
+    pub hardware: Vec<SummaryRow>,
 }
 
 impl Study {
@@ -87,7 +90,19 @@ impl Study {
             bail!("matrix result directory {} does not exist", dir.display());
         }
         let meta = Matrix::read_json(&dir.join(results::MATRIX_JSON))?;
-        let rows = read_summary(&dir.join(results::SUMMARY))?;
+        let all_rows = read_summary(&dir.join(results::SUMMARY))?;
+        // The hardware-noise sweep's other levels have their own section.
+        let (rows, hardware): (Vec<SummaryRow>, Vec<SummaryRow>) = all_rows
+            .into_iter()
+            .partition(|r| meta.is_main_level(&r.eval.gate_noise));
+        let hardware: Vec<SummaryRow> = hardware
+            .into_iter()
+            .chain(
+                rows.iter()
+                    .filter(|r| !r.eval.gate_noise.is_empty())
+                    .cloned(),
+            )
+            .collect();
 
         let multi_noise = {
             let mut n: Vec<f64> = rows.iter().map(|r| r.cell.train_noise).collect();
@@ -171,6 +186,7 @@ impl Study {
             meta,
             sigmas,
             plants,
+            hardware,
         })
     }
 

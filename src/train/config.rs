@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 use crate::plant::{Backend, PlantSpec};
 use crate::policy::Policy;
 use crate::policy::mlp::Mlp;
-use crate::policy::quantum::GradMethod;
+use crate::policy::quantum::{GateNoise, GradMethod};
 use crate::policy::vqc::{Readout, Vqc, VqcConfig};
 use crate::rng::Rng;
 
@@ -100,6 +100,13 @@ pub struct TrainConfig {
     pub shots: Option<u32>,
     /// VQC gradient method: `adjoint` or `parameter-shift` (the paper's eq. 15).
     pub grad: GradMethod,
+    /// VQC hardware noise while training, as a table
+    /// `{p1, p2, gamma, lambda, readout, …}` (missing rates are 0; see
+    /// `GateNoise`); the circuit then runs on the density-matrix simulator.
+    pub gate_noise: GateNoise,
+    /// VQC hardware noise from a device model instead: a name from
+    /// `cpsbench devices` or a path to a device .toml file.
+    pub device: Option<String>,
     /// Training-time observation noise σ (ε ~ N(0, σ²I)).
     pub noise: f64,
     /// Seed of the run (policy init, episode starts, action sampling, noise).
@@ -133,6 +140,8 @@ impl Default for TrainConfig {
             shot_noise: 0.0,
             shots: None,
             grad: GradMethod::Adjoint,
+            gate_noise: GateNoise::NONE,
+            device: None,
             noise: 0.0,
             seed: 0,
         }
@@ -234,12 +243,50 @@ impl TrainConfig {
         if self.shots == Some(0) {
             return fail("shots", "0".into(), "must be at least 1");
         }
+        if let Err(e) = self.gate_noise.validate() {
+            return fail("gate_noise", e.to_string(), "must hold valid noise rates");
+        }
+        if self.agent == AgentKind::Classical {
+            if !self.gate_noise.is_noiseless() {
+                return fail(
+                    "gate_noise",
+                    self.gate_noise.to_string(),
+                    "applies to quantum agents only (agent = classical)",
+                );
+            }
+            if let Some(d) = &self.device {
+                return fail(
+                    "device",
+                    d.clone(),
+                    "applies to quantum agents only (agent = classical)",
+                );
+            }
+        }
+        if let (Some(d), false) = (&self.device, self.gate_noise.is_noiseless()) {
+            return fail(
+                "device",
+                d.clone(),
+                "and gate_noise both set the circuit's noise: give one of them",
+            );
+        }
         Ok(())
     }
 
-    /// The VQC configuration these options describe.
-    pub fn vqc_config(&self) -> VqcConfig {
-        VqcConfig {
+    /// The hardware noise the VQC trains under: the device model's rates, or
+    /// `gate_noise`. Fails if the device cannot be found or read.
+    pub fn resolved_gate_noise(&self) -> anyhow::Result<GateNoise> {
+        match &self.device {
+            Some(d) => Ok(crate::policy::quantum::resolve_device(d)
+                .map_err(|e| anyhow::anyhow!("`device` {d:?}: {e:#}"))?
+                .noise),
+            None => Ok(self.gate_noise),
+        }
+    }
+
+    /// The VQC configuration these options describe (the device, if any,
+    /// resolved to its rates).
+    pub fn vqc_config(&self) -> anyhow::Result<VqcConfig> {
+        Ok(VqcConfig {
             layers: self.layers,
             readout: self.readout,
             reupload: self.reupload,
@@ -248,7 +295,8 @@ impl TrainConfig {
             shot_noise: self.shot_noise,
             shots: self.shots,
             grad: self.grad,
-        }
+            gate_noise: self.resolved_gate_noise()?,
+        })
     }
 
     /// VQC s_max per observation dimension.
@@ -281,6 +329,6 @@ pub fn build_policy(
     let (d, k) = (spec.obs_dim(), spec.num_actions());
     Ok(match cfg.agent {
         AgentKind::Classical => Box::new(Mlp::new(d, cfg.hidden, k, rng)),
-        AgentKind::Quantum => Box::new(Vqc::new(d, k, &cfg.s_max(spec)?, &cfg.vqc_config(), rng)?),
+        AgentKind::Quantum => Box::new(Vqc::new(d, k, &cfg.s_max(spec)?, &cfg.vqc_config()?, rng)?),
     })
 }

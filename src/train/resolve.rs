@@ -214,7 +214,7 @@ fn to_config(values: &BTreeMap<String, Value>) -> Result<TrainConfig, String> {
 pub fn field_names() -> Vec<String> {
     let mut names: Vec<String> = defaults().into_keys().collect();
     // Unset optional fields are left out of the table; they are fields all the same.
-    for f in ["s_max", "shots"] {
+    for f in ["s_max", "shots", "device"] {
         if !names.iter().any(|n| n == f) {
             names.push(f.to_string());
         }

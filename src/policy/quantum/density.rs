@@ -27,19 +27,32 @@
 //! exactly into one such map, applied in one pass. CNOTs permute rows and
 //! columns alike.
 //!
-//! Gradients use the parameter-shift rule. It stays exact under noise because
-//! every channel is independent of the parameters: ⟨H⟩ is still a
-//! trigonometric polynomial of degree one in each rotation angle. The shifted
-//! circuits resume from ρ at the start of the shifted gate's layer, kept from
-//! the forward pass.
+//! Gradients come two ways ([`GradMethod`]), both exact under noise because
+//! every channel is independent of the parameters:
+//!
+//! * **Parameter shift** (the paper's eq. 15): ⟨H⟩ is still a trigonometric
+//!   polynomial of degree one in each rotation angle, so two shifted circuits
+//!   per rotation give its derivative. The shifted circuits resume from ρ at
+//!   the start of the shifted gate's layer, kept from the forward pass.
+//! * **Adjoint** (Heisenberg picture): the observable, as an operator E, is
+//!   swept back through the adjoint of every channel and gate, so that at any
+//!   point ⟨H⟩ = Tr(E·ρ). A wire's fused map S = C·R_m ⋯ C·R_1 enters as
+//!   Tr(E·S(σ)) = Re Σᵢⱼ Sᵢⱼ tᵢⱼ with tᵢⱼ = Σ conj(E)·σ over the wire's 2×2
+//!   blocks; replacing R_k by dR_k/dθ in S gives every rotation's derivative
+//!   from one such 4×4 sensitivity t per wire and layer. It costs about three
+//!   forward passes whatever the number of parameters, and keeps d copies of
+//!   ρ (one per wire of the current layer).
 //!
 //! [`Circuit`]: super::Circuit
 
 use std::f64::consts::FRAC_PI_2;
 
 use super::complex::{C64, Mat2};
+use super::density_ops::{
+    Super, apply_channel, apply_channel_adjoint, apply_cnot, apply_super, sensitivity,
+};
 use super::noise::{Channel, GateNoise, NoiseError};
-use super::{CircuitError, Observable};
+use super::{CircuitError, GradMethod, Observable};
 
 /// Largest register of the density-matrix simulator: ρ has 4^d entries
 /// (16 MiB at d = 10) and every gate touches all of them.
@@ -103,6 +116,10 @@ pub struct DensityCircuit {
     /// `[L][4^d]`: ρ at the start of every layer, from the last forward pass.
     snapshots: Vec<C64>,
     rho: Vec<C64>,
+    /// Adjoint sweep: the observable swept back (4^d) and ρ before each wire's
+    /// map in the current layer (d·4^d); allocated on the first adjoint gradient.
+    adjoint_e: Vec<C64>,
+    adjoint_sigma: Vec<C64>,
     /// Measured distribution (readout error included) of the last run.
     probs: Vec<f64>,
     values: Vec<f64>,
@@ -163,6 +180,8 @@ impl DensityCircuit {
             signs,
             snapshots: vec![C64::ZERO; layers * dim * dim],
             rho: vec![C64::ZERO; dim * dim],
+            adjoint_e: Vec::new(),
+            adjoint_sigma: Vec::new(),
             probs: vec![0.0; dim],
             values: vec![0.0; observables.len()],
         };
@@ -222,17 +241,19 @@ impl DensityCircuit {
     }
 
     /// Gradient of the noisy ⟨H⟩, H = Σ_k `weights[k]`·O_k, with respect to
-    /// `theta` and `angles` by the parameter-shift rule, plus every noisy
-    /// ⟨O_k⟩ into `expvals`; outputs overwritten, as
+    /// `theta` and `angles` by `method` (see the module docs), plus every
+    /// noisy ⟨O_k⟩ into `expvals`; outputs overwritten, as
     /// [`super::Circuit::gradient`].
     ///
     /// Unlike the noiseless circuit, the derivative by an encoding angle is no
     /// longer the one by the RX angle that follows it: a channel separates them.
+    #[allow(clippy::too_many_arguments)]
     pub fn gradient(
         &mut self,
         angles: &[f64],
         theta: &[f64],
         weights: &[f64],
+        method: GradMethod,
         expvals: &mut [f64],
         grad_theta: &mut [f64],
         grad_angles: &mut [f64],
@@ -245,6 +266,25 @@ impl DensityCircuit {
         self.check_inputs(angles, theta);
         self.run(0, angles, theta, None, true);
         expvals.copy_from_slice(&self.values);
+        match method {
+            GradMethod::ParameterShift => {
+                self.shift_gradient(angles, theta, weights, grad_theta, grad_angles)
+            }
+            GradMethod::Adjoint => {
+                self.adjoint_gradient(angles, theta, weights, grad_theta, grad_angles)
+            }
+        }
+    }
+
+    /// Parameter shift after a recorded forward pass.
+    fn shift_gradient(
+        &mut self,
+        angles: &[f64],
+        theta: &[f64],
+        weights: &[f64],
+        grad_theta: &mut [f64],
+        grad_angles: &mut [f64],
+    ) {
         for l in 0..self.layers {
             for i in self.layer_start[l]..self.layer_start[l + 1] {
                 let Op::Rot { param, .. } = self.ops[i] else {
@@ -266,6 +306,71 @@ impl DensityCircuit {
         self.run(self.layers - 1, angles, theta, None, false);
     }
 
+    /// The adjoint sweep after a recorded forward pass (module docs). Leaves
+    /// `probs`/`values` of the forward pass untouched.
+    fn adjoint_gradient(
+        &mut self,
+        angles: &[f64],
+        theta: &[f64],
+        weights: &[f64],
+        grad_theta: &mut [f64],
+        grad_angles: &mut [f64],
+    ) {
+        let d = self.qubits;
+        let dim = 1usize << d;
+        let n = dim * dim;
+        if self.adjoint_e.len() != n {
+            self.adjoint_e = vec![C64::ZERO; n];
+            self.adjoint_sigma = vec![C64::ZERO; d * n];
+        }
+        // E after the readout: probabilities are F·diag(ρ) with F the
+        // (symmetric) bit-flip matrix, so ⟨H⟩ = (F·h)ᵀ diag(ρ), h = Σ wₖ sₖ.
+        let mut h = vec![0.0; dim];
+        for (w, signs) in weights.iter().zip(self.signs.chunks_exact(dim)) {
+            for (h, s) in h.iter_mut().zip(signs) {
+                *h += w * s;
+            }
+        }
+        flip_bits(&mut h, d, self.noise.readout);
+        let e = &mut self.adjoint_e;
+        e.fill(C64::ZERO);
+        for (j, hj) in h.iter().enumerate() {
+            e[j * (dim + 1)] = C64::new(*hj, 0.0);
+        }
+        for l in (0..self.layers).rev() {
+            let (start, end) = (self.layer_start[l], self.layer_start[l + 1]);
+            for i in (start..end).rev() {
+                if let Op::Cnot { control, target } = self.ops[i] {
+                    apply_channel_adjoint(&mut self.adjoint_e, d, target, &self.after_2q);
+                    apply_channel_adjoint(&mut self.adjoint_e, d, control, &self.after_2q);
+                    apply_cnot(&mut self.adjoint_e, d, control, target);
+                }
+            }
+            // ρ before each wire's map, replayed from the layer's snapshot.
+            self.rho
+                .copy_from_slice(&self.snapshots[l * n..(l + 1) * n]);
+            let mut maps = Vec::with_capacity(d);
+            for w in 0..d {
+                self.adjoint_sigma[w * n..(w + 1) * n].copy_from_slice(&self.rho);
+                let m = WireMaps::new(&self.ops[start..end], w, angles, theta, &self.after_1q);
+                apply_super(&mut self.rho, d, w, &m.total);
+                maps.push(m);
+            }
+            for (w, m) in maps.iter().enumerate().rev() {
+                let sigma = &self.adjoint_sigma[w * n..(w + 1) * n];
+                let t = sensitivity(&self.adjoint_e, sigma, d, w);
+                for (g, param) in m.derivatives().zip(&m.params) {
+                    let v = 0.5 * g.contract(&t);
+                    match *param {
+                        Param::Angle(j) => grad_angles[j] = v,
+                        Param::Theta(j) => grad_theta[j] = v,
+                    }
+                }
+                apply_super(&mut self.adjoint_e, d, w, &m.total.adjoint());
+            }
+        }
+    }
+
     /// The measured distribution of the last evaluation (readout error
     /// included), in PennyLane's order — wire 0 is the most significant bit —
     /// for sampling shots and for tests.
@@ -277,6 +382,46 @@ impl DensityCircuit {
             out[pl] = p;
         }
         out
+    }
+
+    /// Estimates every ⟨O_k⟩ of the last evaluation from `shots` measurements
+    /// drawn from its distribution (readout error included) into `out`: one
+    /// multinomial draw of the counts, as sequential binomials over the basis
+    /// states, then each observable's mean eigenvalue over the same shots.
+    pub fn sample_expectations(&self, shots: u32, rng: &mut crate::rng::Rng, out: &mut [f64]) {
+        use rand_distr::{Binomial, Distribution};
+        assert_eq!(
+            out.len(),
+            self.observables.len(),
+            "expectation buffer length"
+        );
+        assert!(shots >= 1, "at least one shot");
+        out.fill(0.0);
+        let dim = self.probs.len();
+        let (mut left, mut mass) = (u64::from(shots), 1.0f64);
+        for (j, &p) in self.probs.iter().enumerate() {
+            if left == 0 {
+                break;
+            }
+            let count = if j + 1 == dim || mass <= p {
+                left
+            } else {
+                let q = (p / mass).clamp(0.0, 1.0);
+                Binomial::new(left, q)
+                    .expect("q is clamped to [0, 1]")
+                    .sample(rng)
+            };
+            left -= count;
+            mass -= p;
+            if count > 0 {
+                for (o, signs) in out.iter_mut().zip(self.signs.chunks_exact(dim)) {
+                    *o += signs[j] * count as f64;
+                }
+            }
+        }
+        for o in out.iter_mut() {
+            *o /= f64::from(shots);
+        }
     }
 
     fn check_inputs(&self, angles: &[f64], theta: &[f64]) {
@@ -357,20 +502,87 @@ impl DensityCircuit {
         for (j, p) in self.probs.iter_mut().enumerate() {
             *p = self.rho[j * (dim + 1)].re;
         }
-        let r = self.noise.readout;
-        if r > 0.0 {
-            for q in 0..self.qubits {
-                let bit = 1usize << q;
-                for j in (0..dim).filter(|j| j & bit == 0) {
-                    let (p0, p1) = (self.probs[j], self.probs[j | bit]);
-                    self.probs[j] = (1.0 - r) * p0 + r * p1;
-                    self.probs[j | bit] = r * p0 + (1.0 - r) * p1;
-                }
-            }
-        }
+        flip_bits(&mut self.probs, self.qubits, self.noise.readout);
         for (v, signs) in self.values.iter_mut().zip(self.signs.chunks_exact(dim)) {
             *v = signs.iter().zip(&self.probs).map(|(s, p)| s * p).sum();
         }
+    }
+}
+
+/// A readout bit flip of probability `r` on every wire of a distribution (or,
+/// the flip matrix being symmetric, of an observable's diagonal).
+fn flip_bits(v: &mut [f64], d: usize, r: f64) {
+    if r == 0.0 {
+        return;
+    }
+    for q in 0..d {
+        let bit = 1usize << q;
+        for j in (0..v.len()).filter(|j| j & bit == 0) {
+            let (p0, p1) = (v[j], v[j | bit]);
+            v[j] = (1.0 - r) * p0 + r * p1;
+            v[j | bit] = r * p0 + (1.0 - r) * p1;
+        }
+    }
+}
+
+/// The rotations of one wire in one layer, each followed by the one-qubit
+/// channel: their fused map and what the adjoint sweep needs to
+/// differentiate it.
+struct WireMaps {
+    /// C·R_m ⋯ C·R_1.
+    total: Super,
+    /// Per rotation k: C·R_k, and C·(dR_k/dθ)·2 (the ½ of dU/dθ = −½iPU is
+    /// applied by the caller).
+    steps: Vec<(Super, Super)>,
+    params: Vec<Param>,
+}
+
+impl WireMaps {
+    fn new(ops: &[Op], w: usize, angles: &[f64], theta: &[f64], after: &Channel) -> Self {
+        let mut total = Super::IDENTITY;
+        let mut steps = Vec::with_capacity(4);
+        let mut params = Vec::with_capacity(4);
+        for op in ops {
+            let Op::Rot { wire, axis, param } = *op else {
+                continue;
+            };
+            if wire != w {
+                continue;
+            }
+            let a = match param {
+                Param::Angle(j) => angles[j],
+                Param::Theta(j) => theta[j],
+            };
+            let (s, c) = (0.5 * a).sin_cos();
+            // d/dθ of R(θ) from (c, s) = (cos θ/2, sin θ/2) is ½·R built
+            // from (−s, c), for each of RX, RY, RZ.
+            let (u, du) = match axis {
+                0 => (Mat2::rx(c, s), Mat2::rx(-s, c)),
+                1 => (Mat2::ry(c, s), Mat2::ry(-s, c)),
+                _ => (Mat2::rz(c, s), Mat2::rz(-s, c)),
+            };
+            let step = Super::unitary(&u).then_channel(after);
+            let dstep = Super::unitary_derivative(&u, &du).then_channel(after);
+            total = step.mul(&total);
+            steps.push((step, dstep));
+            params.push(param);
+        }
+        WireMaps {
+            total,
+            steps,
+            params,
+        }
+    }
+
+    /// For each rotation k: C·R_m ⋯ (C·dR_k) ⋯ C·R_1.
+    fn derivatives(&self) -> impl Iterator<Item = Super> + '_ {
+        (0..self.steps.len()).map(move |k| {
+            let mut m = Super::IDENTITY;
+            for (j, (step, dstep)) in self.steps.iter().enumerate() {
+                m = if j == k { dstep } else { step }.mul(&m);
+            }
+            m
+        })
     }
 }
 
@@ -402,106 +614,4 @@ fn gate_list(d: usize, layers: usize, reupload: bool) -> (Vec<Op>, Vec<usize>) {
     }
     starts.push(ops.len());
     (ops, starts)
-}
-
-/// A one-qubit superoperator: the linear map on a 2×2 block of ρ, with the
-/// block's entries ordered (ρ00, ρ01, ρ10, ρ11) — index 2·row + column.
-#[derive(Debug, Clone, Copy)]
-struct Super([[C64; 4]; 4]);
-
-impl Super {
-    const IDENTITY: Super = {
-        let (o, z) = (C64::ONE, C64::ZERO);
-        Super([[o, z, z, z], [z, o, z, z], [z, z, o, z], [z, z, z, o]])
-    };
-
-    /// B ↦ U B U†: entry ((i, j), (k, l)) is U_ik · conj(U_jl).
-    fn unitary(u: &Mat2) -> Super {
-        let mut s = Super::IDENTITY;
-        for (r, row) in s.0.iter_mut().enumerate() {
-            let (i, j) = (r >> 1, r & 1);
-            for (c, e) in row.iter_mut().enumerate() {
-                let (k, l) = (c >> 1, c & 1);
-                *e = u.m[2 * i + k] * u.m[2 * j + l].conj();
-            }
-        }
-        s
-    }
-
-    /// `self · o`: first `o`, then `self`.
-    fn mul(&self, o: &Super) -> Super {
-        let mut out = Super([[C64::ZERO; 4]; 4]);
-        for (r, row) in out.0.iter_mut().enumerate() {
-            for (c, e) in row.iter_mut().enumerate() {
-                for k in 0..4 {
-                    *e += self.0[r][k] * o.0[k][c];
-                }
-            }
-        }
-        out
-    }
-
-    /// `self`, then the channel `ch` (see [`Channel`]).
-    fn then_channel(&self, ch: &Channel) -> Super {
-        let [a, b, c, d] = self.0;
-        let mix =
-            |x: f64, y: f64| -> [C64; 4] { std::array::from_fn(|k| a[k].scale(x) + d[k].scale(y)) };
-        let off = |row: [C64; 4]| row.map(|e| e.scale(ch.off));
-        Super([mix(ch.aa, ch.ad), off(b), off(c), mix(ch.da, ch.dd)])
-    }
-}
-
-/// Indices of ρ with bits q (column) and q + d (row) clear, in order: every
-/// 2×2 block of wire q starts at one.
-fn block_starts(len: usize, d: usize, q: usize) -> impl Iterator<Item = usize> {
-    let insert = |t: usize, bit: usize| ((t >> bit) << (bit + 1)) | (t & ((1 << bit) - 1));
-    (0..len / 4).map(move |t| insert(insert(t, q), q + d))
-}
-
-/// Applies a one-qubit superoperator on wire `q` to every 2×2 block of ρ.
-fn apply_super(rho: &mut [C64], d: usize, q: usize, s: &Super) {
-    let (cb, rb) = (1usize << q, 1usize << (q + d));
-    for j in block_starts(rho.len(), d, q) {
-        let idx = [j, j | cb, j | rb, j | cb | rb];
-        let v = idx.map(|i| rho[i]);
-        for (row, &i) in s.0.iter().zip(&idx) {
-            rho[i] = row[0] * v[0] + row[1] * v[1] + row[2] * v[2] + row[3] * v[3];
-        }
-    }
-}
-
-/// Applies a fused one-qubit [`Channel`] on wire `q` to every 2×2 block of ρ.
-fn apply_channel(rho: &mut [C64], d: usize, q: usize, ch: &Channel) {
-    if *ch == Channel::IDENTITY {
-        return;
-    }
-    let (cb, rb) = (1usize << q, 1usize << (q + d));
-    for j in block_starts(rho.len(), d, q) {
-        let (a, z) = (rho[j], rho[j | cb | rb]);
-        rho[j] = a.scale(ch.aa) + z.scale(ch.ad);
-        rho[j | cb | rb] = a.scale(ch.da) + z.scale(ch.dd);
-        rho[j | cb] = rho[j | cb].scale(ch.off);
-        rho[j | rb] = rho[j | rb].scale(ch.off);
-    }
-}
-
-/// ρ ↦ CρC† for CNOT(control, target): the same basis permutation on rows
-/// and columns, an involution, so it is a set of swaps.
-fn apply_cnot(rho: &mut [C64], d: usize, control: usize, target: usize) {
-    let flip = |j: usize| {
-        let mut k = j;
-        if j >> (control + d) & 1 == 1 {
-            k ^= 1 << (target + d);
-        }
-        if j >> control & 1 == 1 {
-            k ^= 1 << target;
-        }
-        k
-    };
-    for j in 0..rho.len() {
-        let k = flip(j);
-        if k > j {
-            rho.swap(j, k);
-        }
-    }
 }

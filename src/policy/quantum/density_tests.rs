@@ -57,7 +57,29 @@ fn noiseless_density_matrix_equals_statevector() {
                         &mut gt1,
                         &mut ga1,
                     );
-                    dm.gradient(&angles, &theta, &w, &mut e2, &mut gt2, &mut ga2);
+                    dm.gradient(
+                        &angles,
+                        &theta,
+                        &w,
+                        GradMethod::ParameterShift,
+                        &mut e2,
+                        &mut gt2,
+                        &mut ga2,
+                    );
+                    let (mut e4, mut gt4, mut ga4) = (e2.clone(), gt2.clone(), ga2.clone());
+                    dm.gradient(
+                        &angles,
+                        &theta,
+                        &w,
+                        GradMethod::Adjoint,
+                        &mut e4,
+                        &mut gt4,
+                        &mut ga4,
+                    );
+                    assert_eq!(e2, e4, "both methods report the same ⟨O⟩");
+                    for (a, b) in gt1.iter().chain(&ga1).zip(gt4.iter().chain(&ga4)) {
+                        worst_grad = worst_grad.max((a - b).abs());
+                    }
                     let mut e3 = vec![0.0; k];
                     dm.expectations(&angles, &theta, &mut e3);
                     assert_eq!(e2, e3, "gradient and expectations agree on ⟨O⟩");
@@ -199,7 +221,7 @@ fn full_amplitude_damping_resets_every_wire() {
 }
 
 #[test]
-fn parameter_shift_matches_finite_differences_under_noise() {
+fn both_gradients_match_finite_differences_under_noise() {
     let mut rng = rng::stream(24, "density-fd");
     let settings = [
         noise(0.01, 0.03, 0.0, 0.0, 0.0),
@@ -209,7 +231,10 @@ fn parameter_shift_matches_finite_differences_under_noise() {
     ];
     let h = 1e-5;
     let mut worst = 0.0f64;
-    for n in settings {
+    for (n, method) in settings
+        .iter()
+        .flat_map(|n| [(*n, GradMethod::ParameterShift), (*n, GradMethod::Adjoint)])
+    {
         for d in 2..=4 {
             for layers in 1..=3 {
                 for reupload in [false, true] {
@@ -222,7 +247,7 @@ fn parameter_shift_matches_finite_differences_under_noise() {
                     let mut ev = vec![0.0; k];
                     let mut gt = vec![f64::NAN; theta.len()];
                     let mut ga = vec![f64::NAN; angles.len()];
-                    c.gradient(&angles, &theta, &w, &mut ev, &mut gt, &mut ga);
+                    c.gradient(&angles, &theta, &w, method, &mut ev, &mut gt, &mut ga);
                     let mut hval = |a: &[f64], t: &[f64]| {
                         let mut out = vec![0.0; k];
                         c.expectations(a, t, &mut out);
@@ -248,14 +273,14 @@ fn parameter_shift_matches_finite_differences_under_noise() {
                         worst = worst.max(err);
                         assert!(
                             err < 1e-8,
-                            "{n} d{d} L{layers} r{reupload} {x}: {g} vs {fd}"
+                            "{method:?} {n} d{d} L{layers} r{reupload} {x}: {g} vs {fd}"
                         );
                     }
                 }
             }
         }
     }
-    eprintln!("noisy parameter shift vs central FD (h = 1e-5): worst {worst:.1e}");
+    eprintln!("noisy parameter shift and adjoint vs central FD (h = 1e-5): worst {worst:.1e}");
 }
 
 #[test]

@@ -66,8 +66,10 @@
 mod circuit;
 mod complex;
 mod density;
+mod density_ops;
 #[cfg(test)]
 mod density_tests;
+mod device;
 mod kernels;
 mod noise;
 #[cfg(test)]
@@ -75,6 +77,7 @@ mod tests;
 
 pub use circuit::Circuit;
 pub use density::{DENSITY_MAX_QUBITS, DensityCircuit, DensityError};
+pub use device::{Device, parse_gate_noise, resolve_device};
 pub use noise::{GateNoise, NoiseError};
 
 use super::names::named_variants;

@@ -1,7 +1,7 @@
 //! What shapes a VQC besides the plant: the readout and the rest of [`VqcConfig`].
 
 use crate::policy::names::named_variants;
-use crate::policy::quantum::GradMethod;
+use crate::policy::quantum::{GateNoise, GradMethod};
 
 /// Which measurement the logits are built from. The paper's `z0` is kept as
 /// the default to reproduce it; the others are the ablations that let the
@@ -48,6 +48,10 @@ pub struct VqcConfig {
     pub shots: Option<u32>,
     /// How `backward` differentiates the circuit.
     pub grad: GradMethod,
+    /// Hardware noise of the circuit: gate, relaxation and readout errors,
+    /// simulated as a density matrix; the noiseless default runs the exact
+    /// statevector simulator.
+    pub gate_noise: GateNoise,
 }
 
 impl Default for VqcConfig {
@@ -61,6 +65,7 @@ impl Default for VqcConfig {
             shot_noise: 0.0,
             shots: None,
             grad: GradMethod::Adjoint,
+            gate_noise: GateNoise::NONE,
         }
     }
 }

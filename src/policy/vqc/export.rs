@@ -72,6 +72,7 @@ impl Vqc {
         m.insert("shot_noise".into(), json(&c.shot_noise));
         m.insert("shots".into(), json(&c.shots));
         m.insert("grad".into(), c.grad.to_string());
+        m.insert("gate_noise".into(), c.gate_noise.to_string());
         m
     }
 }

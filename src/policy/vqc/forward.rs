@@ -13,8 +13,12 @@ impl Vqc {
         assert_eq!(logits.len(), self.num_actions, "logits length");
         self.encode(obs);
         let theta = &self.params[..self.scale_offset];
-        self.circuit
-            .expectations(&self.angles, theta, &mut self.exact);
+        match &mut self.mixed {
+            Some(m) => m.expectations(&self.angles, theta, &mut self.exact),
+            None => self
+                .circuit
+                .expectations(&self.angles, theta, &mut self.exact),
+        }
         self.readout.copy_from_slice(&self.exact);
         if let Some(rng) = noise {
             self.add_readout_noise(rng);
@@ -60,9 +64,21 @@ impl Vqc {
     }
 
     /// Replaces each exact ⟨O⟩ in `readout` by a finite-shot estimate and/or adds σ_z noise.
+    ///
+    /// Under gate noise the shots are drawn from the circuit's measured
+    /// distribution (readout error included), so every observable is read
+    /// from the same shots; noiselessly each ⟨O⟩ is its own binomial draw,
+    /// which has the same distribution for each observable alone.
     fn add_readout_noise(&mut self, rng: &mut Rng) {
+        let joint = match (&self.mixed, self.cfg.shots) {
+            (Some(m), Some(n)) => {
+                m.sample_expectations(n, rng, &mut self.readout);
+                true
+            }
+            _ => false,
+        };
         for z in &mut self.readout {
-            if let Some(n) = self.cfg.shots {
+            if let (false, Some(n)) = (joint, self.cfg.shots) {
                 let p = (0.5 * (1.0 + *z)).clamp(0.0, 1.0);
                 let ones = Binomial::new(u64::from(n), p)
                     .expect("p is clamped to [0, 1]")

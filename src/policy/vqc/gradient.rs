@@ -8,7 +8,8 @@ use super::{Readout, Vqc};
 
 impl Vqc {
     /// [`Policy::backward`](crate::policy::Policy::backward): adds
-    /// `Σⱼ dlogits[j] · ∂logitsⱼ/∂params` at `obs`, noiselessly, to `grad`.
+    /// `Σⱼ dlogits[j] · ∂logitsⱼ/∂params` at `obs` to `grad`: exact
+    /// expectations, without shot noise, but under the gate noise if any.
     pub(super) fn vjp(&mut self, obs: &[f64], dlogits: &[f64], grad: &mut [f64]) {
         assert_eq!(dlogits.len(), self.num_actions, "dlogits length");
         assert_eq!(grad.len(), self.params.len(), "gradient length");
@@ -23,15 +24,26 @@ impl Vqc {
             }
         }
         let theta = &self.params[..self.scale_offset];
-        self.circuit.gradient(
-            &self.angles,
-            theta,
-            &self.obs_weights,
-            self.cfg.grad,
-            &mut self.exact,
-            &mut self.grad_theta,
-            &mut self.grad_angles,
-        );
+        match &mut self.mixed {
+            Some(m) => m.gradient(
+                &self.angles,
+                theta,
+                &self.obs_weights,
+                self.cfg.grad,
+                &mut self.exact,
+                &mut self.grad_theta,
+                &mut self.grad_angles,
+            ),
+            None => self.circuit.gradient(
+                &self.angles,
+                theta,
+                &self.obs_weights,
+                self.cfg.grad,
+                &mut self.exact,
+                &mut self.grad_theta,
+                &mut self.grad_angles,
+            ),
+        }
         let (g_theta, rest) = grad.split_at_mut(self.scale_offset);
         let (g_scale, g_weight) = rest.split_at_mut(self.weight_offset - self.scale_offset);
         for (g, d) in g_theta.iter_mut().zip(&self.grad_theta) {

@@ -53,6 +53,8 @@ mod export;
 mod forward;
 mod gradient;
 #[cfg(test)]
+mod noise_tests;
+#[cfg(test)]
 mod tests;
 
 pub use config::{Readout, VqcConfig};
@@ -61,7 +63,9 @@ use std::collections::BTreeMap;
 
 use anyhow::{bail, ensure};
 
-use super::quantum::{Circuit, MAX_QUBITS, Observable};
+use super::quantum::{
+    Circuit, DENSITY_MAX_QUBITS, DensityCircuit, GateNoise, MAX_QUBITS, Observable,
+};
 use super::{Inference, Policy, TensorInfo};
 use crate::rng::{self, Rng};
 
@@ -75,6 +79,9 @@ pub struct Vqc {
     s_max: Vec<f64>,
     params: Vec<f64>,
     circuit: Circuit,
+    /// The same circuit as a density matrix, present while
+    /// `cfg.gate_noise` is not noiseless: it then replaces `circuit`.
+    mixed: Option<DensityCircuit>,
     /// Start of `input_scale` / `output_weight` in `params` (== end of the previous tensor if absent).
     scale_offset: usize,
     weight_offset: usize,
@@ -210,7 +217,7 @@ impl Vqc {
         let mut params = vec![0.0; n_theta + n_scale + n_weight];
         params[n_theta..].fill(1.0);
         let k = observables.len();
-        Ok(Vqc {
+        let mut v = Vqc {
             cfg: cfg.clone(),
             obs_dim,
             num_actions,
@@ -227,7 +234,39 @@ impl Vqc {
             grad_theta: vec![0.0; n_theta],
             grad_angles: vec![0.0; circuit.num_angles()],
             circuit,
-        })
+            mixed: None,
+        };
+        v.use_gate_noise(cfg.gate_noise)?;
+        Ok(v)
+    }
+
+    /// Switches the simulator to `noise`: a [`DensityCircuit`] under it, or
+    /// the statevector circuit when it is noiseless.
+    fn use_gate_noise(&mut self, noise: GateNoise) -> anyhow::Result<()> {
+        noise.validate()?;
+        if noise.is_noiseless() {
+            self.mixed = None;
+        } else {
+            ensure!(
+                self.obs_dim <= DENSITY_MAX_QUBITS,
+                "gate noise needs the density-matrix simulator, which holds at most {DENSITY_MAX_QUBITS} qubits; this VQC has {}",
+                self.obs_dim
+            );
+            match &mut self.mixed {
+                Some(m) => m.set_noise(noise)?,
+                None => {
+                    self.mixed = Some(DensityCircuit::new(
+                        self.obs_dim,
+                        self.cfg.layers,
+                        self.cfg.reupload,
+                        self.circuit.observables(),
+                        noise,
+                    )?)
+                }
+            }
+        }
+        self.cfg.gate_noise = noise;
+        Ok(())
     }
 }
 
@@ -254,6 +293,19 @@ impl Inference for Vqc {
 
     fn last_readout(&self) -> Option<&[f64]> {
         self.has_readout.then_some(&self.readout[..])
+    }
+
+    fn set_gate_noise(&mut self, noise: GateNoise) -> anyhow::Result<()> {
+        self.use_gate_noise(noise)
+    }
+
+    fn set_shots(&mut self, shots: Option<u32>) -> anyhow::Result<()> {
+        ensure!(
+            shots != Some(0),
+            "shots must be at least 1 (or none for exact readout)"
+        );
+        self.cfg.shots = shots;
+        Ok(())
     }
 }
 

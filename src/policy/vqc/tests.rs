@@ -185,6 +185,7 @@ fn metadata_round_trips() {
         shots: Some(100),
         grad: GradMethod::ParameterShift,
         layers: 2,
+        gate_noise: Default::default(),
     };
     let mut v = Vqc::new(3, 3, &[1.0, 2.0, 0.5], &cfg, &mut rng::stream(4, "m")).unwrap();
     let meta = v.metadata();

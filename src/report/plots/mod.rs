@@ -6,6 +6,7 @@
 //! | `last100`          | Fig. 3 | the last 100 training episodes, MA(10), ±1 std band          |
 //! | `noise_robustness` | Fig. 4 | evaluation return vs σ, error bars ±1 std across seeds       |
 //! | `efficiency`       | Fig. 5 | bars: trainable parameters (log scale) and training time     |
+//! | `hardware_noise`   | –      | VQC return vs hardware-noise level, beside the classical return vs σ (matrices with `eval_gate_noise`) |
 //!
 //! With several plants every stem gets a `_<plant>` suffix. Text is drawn with
 //! DejaVu Sans embedded in the binary (`assets/fonts/`), so PNGs render the
@@ -17,6 +18,7 @@
 //! (font, palette, legend, axes, number formats).
 
 mod efficiency;
+mod hardware;
 mod learning_curves;
 mod noise_robustness;
 mod style;
@@ -152,13 +154,47 @@ impl Ctx<'_> {
 
 /// Draws `fig` to `out/stem.png` and `out/stem.svg`, each written atomically.
 fn render(ctx: &Ctx, fig: Figure, out: &Path, stem: &str) -> anyhow::Result<[PathBuf; 2]> {
+    render_with(
+        out,
+        stem,
+        |root| ctx.draw(fig, root),
+        |root| ctx.draw(fig, root),
+    )
+}
+
+/// Writes the hardware-noise figure of one plant as `out/stem.png` and `.svg`.
+pub fn write_hardware_plot(
+    plant: &crate::report::hardware::HardwarePlant,
+    out: &Path,
+    stem: &str,
+) -> anyhow::Result<[PathBuf; 2]> {
+    style::ensure_font()?;
+    let draw_png = |root: &DrawingArea<BitMapBackend, Shift>| {
+        root.fill(&WHITE).map_err(pe)?;
+        hardware::draw(plant, root)
+    };
+    let draw_svg = |root: &DrawingArea<SVGBackend, Shift>| {
+        root.fill(&WHITE).map_err(pe)?;
+        hardware::draw(plant, root)
+    };
+    render_with(out, stem, draw_png, draw_svg)
+}
+
+/// Draws one figure with `png` and `svg` (the same drawing on each backend)
+/// to `out/stem.png` and `out/stem.svg`, each written atomically.
+fn render_with(
+    out: &Path,
+    stem: &str,
+    png_draw: impl Fn(&DrawingArea<BitMapBackend, Shift>) -> anyhow::Result<()>,
+    svg_draw: impl Fn(&DrawingArea<SVGBackend, Shift>) -> anyhow::Result<()>,
+) -> anyhow::Result<[PathBuf; 2]> {
     let png = out.join(format!("{stem}.png"));
     // The bitmap encoder picks the format from the extension, so the temp
     // file must end in .png too.
     let tmp = out.join(format!(".{stem}.tmp{}.png", std::process::id()));
     {
         let root = BitMapBackend::new(&tmp, SIZE).into_drawing_area();
-        ctx.draw(fig, &root)?;
+        png_draw(&root)?;
         root.present()
             .map_err(pe)
             .with_context(|| format!("cannot write {}", png.display()))?;
@@ -169,7 +205,7 @@ fn render(ctx: &Ctx, fig: Figure, out: &Path, stem: &str) -> anyhow::Result<[Pat
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
-        ctx.draw(fig, &root)?;
+        svg_draw(&root)?;
         root.present().map_err(pe)?;
     }
     crate::io::write_text(&svg_path, &svg)?;
