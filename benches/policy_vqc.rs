@@ -88,6 +88,7 @@ fn bench_density(c: &mut Criterion) {
         gamma: 0.002,
         lambda: 0.003,
         readout: 0.02,
+        ..GateNoise::NONE
     };
     let circuit = |d: usize| {
         let obs: Vec<Observable> = (0..d).map(Observable::Z).collect();

@@ -1,6 +1,7 @@
 //! Parity with PennyLane under hardware noise: the density-matrix simulator
 //! must reproduce `default.mixed`'s expectation values and Jacobians of the
-//! same noisy circuit to 1e-10. The fixture is produced by
+//! same noisy circuit to 1e-10, thermal relaxation (`ThermalRelaxationError`,
+//! both of PennyLane's T2 ≤ T1 and T2 > T1 forms) included. The fixture is produced by
 //! `tests/fixtures/pennylane_mixed/make_fixtures.py`; a missing fixture is a
 //! failure, not a skip.
 
@@ -49,8 +50,9 @@ fn assert_close(what: &str, got: &[f64], want: &[f64]) -> f64 {
 fn matches_pennylane_default_mixed() {
     let fixture = load();
     assert_eq!(fixture.device, "default.mixed");
-    assert!(fixture.cases.len() >= 30, "fixture has too few cases");
+    assert!(fixture.cases.len() >= 45, "fixture has too few cases");
     let (mut paper, mut reupload, mut readout) = (false, false, false);
+    let (mut relax_short_t2, mut relax_long_t2, mut relax_paper) = (false, false, false);
     let (mut worst_ev, mut worst_jac) = (0.0f64, 0.0f64);
     for case in &fixture.cases {
         let (d, l) = (case.qubits, case.layers);
@@ -94,6 +96,11 @@ fn matches_pennylane_default_mixed() {
         paper |= d == 4 && l == 3 && !case.reupload && noisy;
         reupload |= d == 4 && l == 3 && case.reupload && noisy;
         readout |= case.noise.readout > 0.0;
+        if let (Some(t1), Some(t2)) = (case.noise.t1_us, case.noise.t2_us) {
+            relax_short_t2 |= t2 <= t1;
+            relax_long_t2 |= t2 > t1;
+            relax_paper |= d == 4 && l == 3;
+        }
     }
     eprintln!(
         "{} cases; worst |ours − PennyLane default.mixed|: expectations {worst_ev:.1e}, Jacobians {worst_jac:.1e}",
@@ -104,4 +111,8 @@ fn matches_pennylane_default_mixed() {
         "the fixture must include the paper and vqc-reupload circuits under noise"
     );
     assert!(readout, "the fixture must include readout error");
+    assert!(
+        relax_short_t2 && relax_long_t2 && relax_paper,
+        "the fixture must include thermal relaxation with T2 ≤ T1 and T2 > T1, on the paper-sized circuit"
+    );
 }

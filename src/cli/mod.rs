@@ -6,6 +6,7 @@
 //! `--help`; the work itself is done by library functions so tests and other
 //! tools can call them without the binary.
 
+mod devices;
 mod errors;
 mod eval;
 mod matrix;
@@ -36,6 +37,8 @@ pub struct Cli {
 pub enum Command {
     /// List the plants, or print one plant's card.
     Plants(plants::PlantsArgs),
+    /// List the quantum-device noise models, or print one device's calibration, derived noise and source.
+    Devices(devices::DevicesArgs),
     /// Run episodes of a fixed controller on a plant and summarise (optionally dump every step to CSV).
     Rollout(rollout::RolloutArgs),
     /// Train an MLP or VQC policy with REINFORCE; writes config.json, reward_log.csv and the policy.
@@ -182,6 +185,7 @@ pub fn main() -> i32 {
 fn run(cli: Cli, given: &[String]) -> i32 {
     let result = match cli.command {
         Command::Plants(a) => plants::run(a),
+        Command::Devices(a) => devices::run(a),
         Command::Rollout(a) => rollout::run(a),
         Command::Train(a) => train::run(*a, given),
         Command::Eval(a) => eval::run(a),

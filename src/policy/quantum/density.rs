@@ -16,7 +16,8 @@
 //! ```
 //!
 //! N1 = depolarizing(p1), N2 = depolarizing(p2), each followed by amplitude
-//! damping(γ) and phase damping(λ) on the same wire. Operations on different
+//! damping(γ), phase damping(λ) and, when the model has T1/T2, thermal
+//! relaxation for the gate's duration on the same wire. Operations on different
 //! wires commute, so the order of wires inside an embedding or a rotation
 //! layer does not matter (PennyLane's `AngleEmbedding` applies wire 0 first).
 //!
@@ -174,8 +175,8 @@ impl DensityCircuit {
     pub fn set_noise(&mut self, noise: GateNoise) -> Result<(), NoiseError> {
         noise.validate()?;
         self.noise = noise;
-        self.after_1q = Channel::after_gate(noise.p1, &noise);
-        self.after_2q = Channel::after_gate(noise.p2, &noise);
+        self.after_1q = noise.after_1q();
+        self.after_2q = noise.after_2q();
         Ok(())
     }
 

@@ -26,6 +26,7 @@ fn noise(p1: f64, p2: f64, gamma: f64, lambda: f64, readout: f64) -> GateNoise {
         gamma,
         lambda,
         readout,
+        ..GateNoise::NONE
     }
 }
 
@@ -157,7 +158,7 @@ fn fused_channels_equal_pennylane_kraus_sums() {
         let phase = [diag(1.0, (1.0 - l).sqrt()), diag(0.0, l.sqrt())];
         let want = kraus(&phase, &kraus(&amp, &kraus(&depol, &b)));
         let n = noise(p, 0.0, g, l, 0.0);
-        let got = fused(&Channel::after_gate(p, &n), &b);
+        let got = fused(&n.after_1q(), &b);
         for (x, y) in got.m.iter().zip(want.m) {
             assert!((x.re - y.re).abs() < 1e-14 && (x.im - y.im).abs() < 1e-14);
         }
@@ -299,4 +300,194 @@ fn noise_models_are_validated_by_field() {
         c.noise().is_noiseless(),
         "a rejected model is not installed"
     );
+}
+
+fn thermal(t1_us: f64, t2_us: f64, tg1: f64, tg2: f64) -> GateNoise {
+    GateNoise {
+        t1_us: Some(t1_us),
+        t2_us: Some(t2_us),
+        gate_time_1q_ns: Some(tg1),
+        gate_time_2q_ns: Some(tg2),
+        ..GateNoise::NONE
+    }
+}
+
+#[test]
+fn thermal_relaxation_equals_pennylane_kraus_sums() {
+    // PennyLane's ThermalRelaxationError(pe = 0) for T2 ≤ T1: K0 = √pid·I,
+    // K1 = √pz·Z, K2 = √pr0·|0⟩⟨0|, K3 = √pr0·|0⟩⟨1|; for T2 > T1 (up to
+    // 2·T1) the same map, reached as amplitude then phase damping.
+    let mut rng = rng::stream(26, "density-thermal");
+    for _ in 0..50 {
+        let v = random_vec(&mut rng, 8, -1.0, 1.0);
+        let b = Mat2 {
+            m: [0, 2, 4, 6].map(|i| C64::new(v[i], v[i + 1])),
+        };
+        let t1 = rng::uniform(&mut rng, 1.0, 200.0);
+        let t2 = rng::uniform(&mut rng, 0.05, 2.0) * t1;
+        let tg = rng::uniform(&mut rng, 0.0, 5000.0);
+        let (e1, e2) = ((-tg * 1e-3 / t1).exp(), (-tg * 1e-3 / t2).exp());
+        let want = if t2 <= t1 {
+            let pr0 = 1.0 - e1;
+            let pz = e1 * (1.0 - e2 / e1) / 2.0;
+            let mut k3 = Mat2 { m: [C64::ZERO; 4] };
+            k3.m[1] = C64::new(pr0.sqrt(), 0.0);
+            let ks = [
+                scaled(&Mat2::IDENTITY, (1.0 - pz - pr0).sqrt()),
+                scaled(&Mat2::PAULI_Z, pz.sqrt()),
+                diag(pr0.sqrt(), 0.0),
+                k3,
+            ];
+            kraus(&ks, &b)
+        } else {
+            let g = 1.0 - e1;
+            let l = 1.0 - e2 * e2 / e1;
+            let mut k1 = Mat2 { m: [C64::ZERO; 4] };
+            k1.m[1] = C64::new(g.sqrt(), 0.0);
+            let amp = [diag(1.0, (1.0 - g).sqrt()), k1];
+            let phase = [diag(1.0, (1.0 - l).sqrt()), diag(0.0, l.sqrt())];
+            kraus(&phase, &kraus(&amp, &b))
+        };
+        let n = thermal(t1, t2, tg, 0.0);
+        let got = fused(&n.after_1q(), &b);
+        for (x, y) in got.m.iter().zip(want.m) {
+            assert!((x.re - y.re).abs() < 1e-14 && (x.im - y.im).abs() < 1e-14);
+        }
+        // Relaxation comes last, after the other channels of the same gate.
+        let mut n2 = n;
+        n2.p2 = 0.1;
+        n2.gamma = 0.05;
+        let want2 =
+            Channel::after_gate(0.1, None, &n2).then(&Channel::thermal_relaxation(0.0, t1, t2));
+        assert_eq!(n2.after_2q(), want2, "gate time 0: identity relaxation");
+    }
+}
+
+#[test]
+fn thermal_fields_are_validated_by_name() {
+    let ok = thermal(100.0, 150.0, 30.0, 80.0);
+    assert!(ok.validate().is_ok());
+    assert!(!ok.is_noiseless());
+    assert!(
+        thermal(100.0, 150.0, 0.0, 0.0).is_noiseless(),
+        "zero-duration gates do not relax"
+    );
+    let cases: [(GateNoise, &str, &str); 9] = [
+        (thermal(0.0, 1.0, 1.0, 1.0), "t1_us", "> 0"),
+        (thermal(f64::NAN, 1.0, 1.0, 1.0), "t1_us", "> 0"),
+        (thermal(10.0, f64::INFINITY, 1.0, 1.0), "t2_us", "> 0"),
+        (thermal(10.0, 20.5, 1.0, 1.0), "t2_us", "2·t1_us = 20"),
+        (thermal(10.0, 5.0, -1.0, 1.0), "gate_time_1q_ns", "≥ 0"),
+        (
+            GateNoise {
+                t2_us: None,
+                ..thermal(10.0, 5.0, 1.0, 1.0)
+            },
+            "t2_us",
+            "required when `t1_us`",
+        ),
+        (
+            GateNoise {
+                t1_us: None,
+                ..thermal(10.0, 5.0, 1.0, 1.0)
+            },
+            "t1_us",
+            "required when `t2_us`",
+        ),
+        (
+            GateNoise {
+                gate_time_2q_ns: None,
+                ..thermal(10.0, 5.0, 1.0, 1.0)
+            },
+            "gate_time_2q_ns",
+            "required when `t1_us`",
+        ),
+        (
+            GateNoise {
+                gate_time_1q_ns: Some(30.0),
+                ..GateNoise::NONE
+            },
+            "gate_time_1q_ns",
+            "no effect without `t1_us`",
+        ),
+    ];
+    for (n, field, says) in cases {
+        let e = n.validate().unwrap_err();
+        assert_eq!(e.field, field, "{n}");
+        let msg = e.to_string();
+        assert!(
+            msg.contains(&format!("`{field}`")) && msg.contains(says),
+            "{msg}"
+        );
+        assert!(DensityCircuit::new(2, 1, false, &[], n).is_err());
+    }
+    let e = toml::from_str::<GateNoise>(
+        "t1_us = 50\nt2_us = 120\ngate_time_1q_ns = 1\ngate_time_2q_ns = 2",
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("`t2_us` = 120"), "{e}");
+}
+
+#[test]
+fn thermal_fields_print_and_serialise_only_when_set() {
+    let plain = noise(0.001, 0.01, 0.0, 0.0, 0.02);
+    assert_eq!(
+        plain.to_string(),
+        "{p1 = 0.001, p2 = 0.01, gamma = 0, lambda = 0, readout = 0.02}"
+    );
+    assert!(!toml::to_string(&plain).unwrap().contains("t1_us"));
+    let th = GateNoise {
+        p1: 0.001,
+        ..thermal(144.9, 87.95, 24.0, 84.0)
+    };
+    assert_eq!(
+        th.to_string(),
+        "{p1 = 0.001, p2 = 0, gamma = 0, lambda = 0, readout = 0, t1_us = 144.9, t2_us = 87.95, gate_time_1q_ns = 24, gate_time_2q_ns = 84}"
+    );
+    for n in [plain, th] {
+        let back: GateNoise = toml::from_str(&toml::to_string(&n).unwrap()).unwrap();
+        assert_eq!(back, n);
+        assert_eq!(parse_gate_noise(&n.to_string()).unwrap(), n);
+        let json: GateNoise = serde_json::from_str(&serde_json::to_string(&n).unwrap()).unwrap();
+        assert_eq!(json, n);
+    }
+}
+
+#[test]
+fn parameter_shift_matches_finite_differences_under_relaxation() {
+    let mut rng = rng::stream(27, "density-fd-thermal");
+    let n = GateNoise {
+        p1: 0.01,
+        p2: 0.02,
+        readout: 0.03,
+        ..thermal(20.0, 30.0, 400.0, 1500.0)
+    };
+    let h = 1e-5;
+    for (d, layers, reupload) in [(2, 2, true), (3, 2, false)] {
+        let obs = all_observables(d);
+        let mut c = DensityCircuit::new(d, layers, reupload, &obs, n).unwrap();
+        let angles = random_vec(&mut rng, c.num_angles(), -3.0, 3.0);
+        let theta = random_vec(&mut rng, c.num_theta(), 0.0, 6.3);
+        let w = random_vec(&mut rng, obs.len(), -1.0, 1.0);
+        let k = obs.len();
+        let (mut ev, mut gt, mut ga) = (
+            vec![0.0; k],
+            vec![0.0; theta.len()],
+            vec![0.0; angles.len()],
+        );
+        c.gradient(&angles, &theta, &w, &mut ev, &mut gt, &mut ga);
+        for x in 0..theta.len() {
+            let (mut tp, mut tm) = (theta.clone(), theta.clone());
+            tp[x] += h;
+            tm[x] -= h;
+            let mut hv = |t: &[f64]| {
+                let mut out = vec![0.0; k];
+                c.expectations(&angles, t, &mut out);
+                out.iter().zip(&w).map(|(o, w)| o * w).sum::<f64>()
+            };
+            let fd = (hv(&tp) - hv(&tm)) / (2.0 * h);
+            assert!((gt[x] - fd).abs() < 1e-8, "d{d} {x}: {} vs {fd}", gt[x]);
+        }
+    }
 }

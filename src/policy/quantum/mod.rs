@@ -62,20 +62,31 @@
 //! gate and readout errors of a [`GateNoise`] after every gate (2–10 qubits);
 //! `tests/pennylane_mixed_parity.rs` checks it against PennyLane's
 //! `default.mixed`. With every rate 0 it reproduces [`Circuit`] to rounding.
+//! Noise models are data: [`parse_gate_noise`] reads the inline-table form,
+//! [`resolve_device`] a device model (`assets/devices/*.toml`), whose
+//! published calibration [`GateNoise::from_calibration`] turns into rates.
 
+mod calibration;
 mod circuit;
 mod complex;
 mod density;
 #[cfg(test)]
 mod density_tests;
+mod device;
+#[cfg(test)]
+mod device_tests;
 mod kernels;
 mod noise;
 #[cfg(test)]
 mod tests;
 
+pub use calibration::{Calibration, CalibrationError};
 pub use circuit::Circuit;
 pub use density::{DENSITY_MAX_QUBITS, DensityCircuit, DensityError};
-pub use noise::{GateNoise, NoiseError};
+pub use device::{
+    Device, builtin_device_names, builtin_devices, parse_device, parse_gate_noise, resolve_device,
+};
+pub use noise::{GateNoise, NoiseError, NoiseRule};
 
 use super::names::named_variants;
 
