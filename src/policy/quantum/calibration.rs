@@ -126,9 +126,11 @@ impl GateNoise {
             field: e.field,
             message: e.rule.describe(e.value),
         })?;
-        let f1 = 1.0 - 1.5 * cal.one_qubit_gate_error;
-        let f2 = 1.0 - 1.25 * cal.two_qubit_gate_error;
-        if f2 < 0.0 {
+        // Work with infidelities 1 − F: the published ones are ~1e-5, and
+        // 1 − (1 − x) would keep only ~11 of their digits.
+        let e1 = 1.5 * cal.one_qubit_gate_error;
+        let f2_squared = 1.0 - 1.25 * cal.two_qubit_gate_error;
+        if f2_squared < 0.0 {
             return Err(CalibrationError {
                 field: "two_qubit_gate_error",
                 message: format!(
@@ -137,8 +139,10 @@ impl GateNoise {
                 ),
             });
         }
-        let p1 = depolarizing_for(f1, &relax.after_1q());
-        let p2 = depolarizing_for(f2.sqrt(), &relax.after_2q());
+        // 1 − √(1 − x), written without cancellation.
+        let e2 = 1.25 * cal.two_qubit_gate_error / (1.0 + f2_squared.sqrt());
+        let p1 = depolarizing_for(e1, &relax.after_1q());
+        let p2 = depolarizing_for(e2, &relax.after_2q());
         for (field, value, p) in [
             ("one_qubit_gate_error", cal.one_qubit_gate_error, p1),
             ("two_qubit_gate_error", cal.two_qubit_gate_error, p2),
@@ -168,20 +172,23 @@ impl GateNoise {
     /// The average gate infidelity r₁ = (2/3)·(1 − F_pro) of a simulated
     /// one-qubit gate under this model (gate noise only, not readout).
     pub fn average_gate_infidelity_1q(&self) -> f64 {
-        (2.0 / 3.0) * (1.0 - self.after_1q().process_fidelity())
+        (2.0 / 3.0) * self.after_1q().process_infidelity()
     }
 
     /// The average gate infidelity r₂ = (4/5)·(1 − F_pro) of a simulated
     /// two-qubit gate: its two wires' channels are independent, so F_pro is
     /// the square of one wire's.
     pub fn average_gate_infidelity_2q(&self) -> f64 {
-        (4.0 / 5.0) * (1.0 - self.after_2q().process_fidelity().powi(2))
+        let e = self.after_2q().process_infidelity();
+        (4.0 / 5.0) * e * (2.0 - e)
     }
 }
 
 /// The depolarizing p ≥ 0 for which depol(p) then `rest` has process
-/// fidelity `target` (closed form; see [`GateNoise::from_calibration`]).
+/// infidelity `target` = 1 − F_target (closed form; see
+/// [`GateNoise::from_calibration`]): with e = 1 − F_rest,
+/// p = 3·(target − e)/(3 − 4e).
 fn depolarizing_for(target: f64, rest: &Channel) -> f64 {
-    let f = rest.process_fidelity();
-    (3.0 * (f - target) / (4.0 * f - 1.0)).max(0.0)
+    let e = rest.process_infidelity();
+    (3.0 * (target - e) / (3.0 - 4.0 * e)).max(0.0)
 }

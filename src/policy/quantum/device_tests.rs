@@ -94,7 +94,7 @@ fn depolarizing_infidelities_are_2p_over_3_and_the_two_qubit_form() {
         let ch = Channel::depolarizing(p);
         let r = 1.0 - average_fidelity_1q(&ch);
         assert!((r - 2.0 * p / 3.0).abs() < 1e-15, "p = {p}: r = {r}");
-        assert!((ch.process_fidelity() - (1.0 - p)).abs() < 1e-15);
+        assert!((ch.process_infidelity() - p).abs() < 1e-15);
         // Two wires each depolarized: F_pro = (1 − p)², r = (4/5)(1 − F_pro).
         let f2 = process_fidelity_2q(&ch);
         assert!((f2 - (1.0 - p).powi(2)).abs() < 1e-15);
@@ -112,7 +112,7 @@ fn depolarizing_infidelities_are_2p_over_3_and_the_two_qubit_form() {
         .then(&Channel::amplitude_damping(0.2))
         .then(&Channel::thermal_relaxation(300.0, 10.0, 12.0));
     let r = 1.0 - average_fidelity_1q(&ch);
-    assert!((r - (2.0 / 3.0) * (1.0 - ch.process_fidelity())).abs() < 1e-15);
+    assert!((r - (2.0 / 3.0) * ch.process_infidelity()).abs() < 1e-15);
 }
 
 #[test]

@@ -362,9 +362,11 @@ impl Channel {
         }
     }
 
-    /// Process fidelity with the identity, (1/4)·Σ_k |Tr K_k|² = (1/4)·Tr S
-    /// for the superoperator S, whose diagonal is (aa, off, off, dd).
-    pub fn process_fidelity(&self) -> f64 {
-        0.25 * (self.aa + self.dd + 2.0 * self.off)
+    /// Process infidelity 1 − F_pro, where F_pro = (1/4)·Σ_k |Tr K_k|² =
+    /// (1/4)·Tr S for the superoperator S, whose diagonal is (aa, off, off,
+    /// dd); summed from the deviations from the identity so that small
+    /// infidelities keep their digits.
+    pub fn process_infidelity(&self) -> f64 {
+        0.25 * ((1.0 - self.aa) + (1.0 - self.dd) + 2.0 * (1.0 - self.off))
     }
 }
