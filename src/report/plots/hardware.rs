@@ -53,10 +53,11 @@ pub(super) fn draw<DB: DrawingBackend>(
                 String::new()
             }
         })
-        .x_label_style((FONT, 15).into_font().transform(FontTransform::Rotate90))
         .y_desc(format!("evaluation return (σ = {})", p.sigma))
         .axis_desc_style((FONT, 20))
         .label_style((FONT, 16))
+        // After label_style, which sets both axes: level names stand upright.
+        .x_label_style((FONT, 15).into_font().transform(FontTransform::Rotate90))
         .y_label_formatter(&|y| format!("{y:.0}"))
         .light_line_style(TRANSPARENT)
         .bold_line_style(RGBColor(215, 215, 215))
@@ -70,12 +71,8 @@ pub(super) fn draw<DB: DrawingBackend>(
             .enumerate()
             .filter_map(|(x, st)| st.map(|st| (x as f64, st.mean, st.std)))
             .collect();
-        chart
-            .draw_series(LineSeries::new(
-                pts.iter().map(|&(x, m, _)| (x, m)),
-                col.stroke_width(3),
-            ))
-            .map_err(pe)?;
+        // Levels are categories (a p2 sweep, a readout sweep, devices), so
+        // points are not joined by lines.
         chart
             .draw_series(pts.iter().map(|&(x, m, sd)| {
                 ErrorBar::new_vertical(x, m - sd, m, m + sd, col.stroke_width(2), 12)
