@@ -50,7 +50,8 @@ use std::f64::consts::FRAC_PI_2;
 
 use super::complex::{C64, Mat2};
 use super::density_ops::{
-    Super, apply_channel, apply_channel_adjoint, apply_cnot, apply_super, sensitivity,
+    Super, WireMaps, apply_channel, apply_channel_adjoint, apply_cnot, apply_super, flip_bits,
+    sensitivity,
 };
 use super::noise::{Channel, GateNoise, NoiseError};
 use super::{CircuitError, GradMethod, Observable};
@@ -73,14 +74,14 @@ pub enum DensityError {
 
 /// Which input a rotation reads.
 #[derive(Debug, Clone, Copy)]
-enum Param {
+pub(super) enum Param {
     Angle(usize),
     Theta(usize),
 }
 
 /// One gate of the circuit, in time order.
 #[derive(Debug, Clone, Copy)]
-enum Op {
+pub(super) enum Op {
     /// R_axis(param) on `wire`; axis 0/1/2 = X/Y/Z.
     Rot {
         wire: usize,
@@ -507,83 +508,6 @@ impl DensityCircuit {
         for (v, signs) in self.values.iter_mut().zip(self.signs.chunks_exact(dim)) {
             *v = signs.iter().zip(&self.probs).map(|(s, p)| s * p).sum();
         }
-    }
-}
-
-/// A readout bit flip of probability `r` on every wire of a distribution (or,
-/// the flip matrix being symmetric, of an observable's diagonal).
-fn flip_bits(v: &mut [f64], d: usize, r: f64) {
-    if r == 0.0 {
-        return;
-    }
-    for q in 0..d {
-        let bit = 1usize << q;
-        for j in (0..v.len()).filter(|j| j & bit == 0) {
-            let (p0, p1) = (v[j], v[j | bit]);
-            v[j] = (1.0 - r) * p0 + r * p1;
-            v[j | bit] = r * p0 + (1.0 - r) * p1;
-        }
-    }
-}
-
-/// The rotations of one wire in one layer, each followed by the one-qubit
-/// channel: their fused map and what the adjoint sweep needs to
-/// differentiate it.
-struct WireMaps {
-    /// C·R_m ⋯ C·R_1.
-    total: Super,
-    /// Per rotation k: C·R_k, and C·(dR_k/dθ)·2 (the ½ of dU/dθ = −½iPU is
-    /// applied by the caller).
-    steps: Vec<(Super, Super)>,
-    params: Vec<Param>,
-}
-
-impl WireMaps {
-    fn new(ops: &[Op], w: usize, angles: &[f64], theta: &[f64], after: &Channel) -> Self {
-        let mut total = Super::IDENTITY;
-        let mut steps = Vec::with_capacity(4);
-        let mut params = Vec::with_capacity(4);
-        for op in ops {
-            let Op::Rot { wire, axis, param } = *op else {
-                continue;
-            };
-            if wire != w {
-                continue;
-            }
-            let a = match param {
-                Param::Angle(j) => angles[j],
-                Param::Theta(j) => theta[j],
-            };
-            let (s, c) = (0.5 * a).sin_cos();
-            // d/dθ of R(θ) from (c, s) = (cos θ/2, sin θ/2) is ½·R built
-            // from (−s, c), for each of RX, RY, RZ.
-            let (u, du) = match axis {
-                0 => (Mat2::rx(c, s), Mat2::rx(-s, c)),
-                1 => (Mat2::ry(c, s), Mat2::ry(-s, c)),
-                _ => (Mat2::rz(c, s), Mat2::rz(-s, c)),
-            };
-            let step = Super::unitary(&u).then_channel(after);
-            let dstep = Super::unitary_derivative(&u, &du).then_channel(after);
-            total = step.mul(&total);
-            steps.push((step, dstep));
-            params.push(param);
-        }
-        WireMaps {
-            total,
-            steps,
-            params,
-        }
-    }
-
-    /// For each rotation k: C·R_m ⋯ (C·dR_k) ⋯ C·R_1.
-    fn derivatives(&self) -> impl Iterator<Item = Super> + '_ {
-        (0..self.steps.len()).map(move |k| {
-            let mut m = Super::IDENTITY;
-            for (j, (step, dstep)) in self.steps.iter().enumerate() {
-                m = if j == k { dstep } else { step }.mul(&m);
-            }
-            m
-        })
     }
 }
 

@@ -3,6 +3,7 @@
 //! Heisenberg-picture maps the adjoint gradient sweeps an observable back with).
 
 use super::complex::{C64, Mat2};
+use super::density::{Op, Param};
 use super::noise::Channel;
 
 /// A one-qubit superoperator: the linear map on a 2×2 block of ρ, with the
@@ -173,4 +174,87 @@ pub(super) fn sensitivity(e: &[C64], rho: &[C64], d: usize, q: usize) -> [[C64; 
         }
     }
     t
+}
+
+/// A readout bit flip of probability `r` on every wire of a distribution (or,
+/// the flip matrix being symmetric, of an observable's diagonal).
+pub(super) fn flip_bits(v: &mut [f64], d: usize, r: f64) {
+    if r == 0.0 {
+        return;
+    }
+    for q in 0..d {
+        let bit = 1usize << q;
+        for j in (0..v.len()).filter(|j| j & bit == 0) {
+            let (p0, p1) = (v[j], v[j | bit]);
+            v[j] = (1.0 - r) * p0 + r * p1;
+            v[j | bit] = r * p0 + (1.0 - r) * p1;
+        }
+    }
+}
+
+/// The rotations of one wire in one layer, each followed by the one-qubit
+/// channel: their fused map and what the adjoint sweep needs to
+/// differentiate it.
+pub(super) struct WireMaps {
+    /// C·R_m ⋯ C·R_1.
+    pub(super) total: Super,
+    /// Per rotation k: C·R_k, and C·(dR_k/dθ)·2 (the ½ of dU/dθ = −½iPU is
+    /// applied by the caller).
+    steps: Vec<(Super, Super)>,
+    pub(super) params: Vec<Param>,
+}
+
+impl WireMaps {
+    pub(super) fn new(
+        ops: &[Op],
+        w: usize,
+        angles: &[f64],
+        theta: &[f64],
+        after: &Channel,
+    ) -> Self {
+        let mut total = Super::IDENTITY;
+        let mut steps = Vec::with_capacity(4);
+        let mut params = Vec::with_capacity(4);
+        for op in ops {
+            let Op::Rot { wire, axis, param } = *op else {
+                continue;
+            };
+            if wire != w {
+                continue;
+            }
+            let a = match param {
+                Param::Angle(j) => angles[j],
+                Param::Theta(j) => theta[j],
+            };
+            let (s, c) = (0.5 * a).sin_cos();
+            // d/dθ of R(θ) from (c, s) = (cos θ/2, sin θ/2) is ½·R built
+            // from (−s, c), for each of RX, RY, RZ.
+            let (u, du) = match axis {
+                0 => (Mat2::rx(c, s), Mat2::rx(-s, c)),
+                1 => (Mat2::ry(c, s), Mat2::ry(-s, c)),
+                _ => (Mat2::rz(c, s), Mat2::rz(-s, c)),
+            };
+            let step = Super::unitary(&u).then_channel(after);
+            let dstep = Super::unitary_derivative(&u, &du).then_channel(after);
+            total = step.mul(&total);
+            steps.push((step, dstep));
+            params.push(param);
+        }
+        WireMaps {
+            total,
+            steps,
+            params,
+        }
+    }
+
+    /// For each rotation k: C·R_m ⋯ (C·dR_k) ⋯ C·R_1.
+    pub(super) fn derivatives(&self) -> impl Iterator<Item = Super> + '_ {
+        (0..self.steps.len()).map(move |k| {
+            let mut m = Super::IDENTITY;
+            for (j, (step, dstep)) in self.steps.iter().enumerate() {
+                m = if j == k { dstep } else { step }.mul(&m);
+            }
+            m
+        })
+    }
 }
