@@ -142,6 +142,21 @@ pub struct RewardLogReturn {
 
 flat_csv_row!(RewardLogReturn, &["return"]);
 
+/// The `return` and (if present) `env_steps` columns of `reward_log.csv`:
+/// what the report's efficiency tables read (steps to reach a return).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RewardLogProgress {
+    /// Undiscounted return of the episode.
+    #[serde(rename = "return", serialize_with = "ser_f64")]
+    pub ret: f64,
+    /// Cumulative environment steps after this episode (`None` when the
+    /// file has no such column).
+    #[serde(default)]
+    pub env_steps: Option<usize>,
+}
+
+flat_csv_row!(RewardLogProgress, &["return", "env_steps"], &["env_steps"]);
+
 /// The columns of `eval.csv` (also the middle columns of `summary.csv`).
 const EVAL_COLUMNS: [&str; 8] = [
     "sigma",
@@ -194,6 +209,10 @@ pub struct EvalEpisodeRow {
     /// Evaluation observation-noise σ.
     #[serde(serialize_with = "ser_f64")]
     pub sigma: f64,
+    /// Greedy (argmax) actions instead of sampled ones (absent, i.e. false,
+    /// in files written before a cell could evaluate both).
+    #[serde(default)]
+    pub greedy: bool,
     /// Episode index at this σ (0-based).
     pub episode: usize,
     /// Undiscounted return.
@@ -208,17 +227,25 @@ pub struct EvalEpisodeRow {
 
 flat_csv_row!(
     EvalEpisodeRow,
-    &["sigma", "episode", "return", "length", "gate_noise"],
-    GATE_NOISE_OPTIONAL
+    &[
+        "sigma",
+        "greedy",
+        "episode",
+        "return",
+        "length",
+        "gate_noise"
+    ],
+    &["greedy", "gate_noise"]
 );
 
 /// The header `summary.csv` carries: [`SummaryCell`], [`EvalRow`] and
 /// [`TrainTotals`] columns; readers check that every column is present.
-pub const SUMMARY_COLUMNS: [&str; 17] = concat([
+pub const SUMMARY_COLUMNS: [&str; 18] = concat([
     &["cell", "plant", "agent", "seed", "train_noise"],
     &EVAL_COLUMNS,
     &[
         "num_params",
+        "baseline_params",
         "train_episodes",
         "train_env_steps",
         "train_last100_mean",
@@ -263,8 +290,12 @@ pub struct SummaryCell {
 /// The columns of `summary.csv` that total the cell's training.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrainTotals {
-    /// Trainable parameters of the policy.
+    /// Trained parameters of the policy.
     pub num_params: usize,
+    /// Trained parameters of the baseline/critic (0 in files written before
+    /// the column existed, which had no way to say).
+    #[serde(default)]
+    pub baseline_params: usize,
     /// Training episodes.
     pub train_episodes: usize,
     /// Environment steps taken in training.
@@ -289,7 +320,7 @@ pub struct SummaryRow {
 
 impl CsvRow for SummaryRow {
     const COLUMNS: &'static [&'static str] = &SUMMARY_COLUMNS;
-    const OPTIONAL: &'static [&'static str] = GATE_NOISE_OPTIONAL;
+    const OPTIONAL: &'static [&'static str] = &["baseline_params", "gate_noise"];
 
     fn from_record(rec: &StringRecord, header: &StringRecord) -> csv::Result<Self> {
         // Each part picks its own columns by name from the same record.

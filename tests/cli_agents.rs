@@ -226,3 +226,43 @@ fn bad_training_options_are_rejected_with_clear_messages() {
         stderr(&o)
     );
 }
+
+/// Every run's config.json says what it trained: the policy's parameters, the
+/// baseline's (the value critic of a `+critic` preset; none for the paper's
+/// agents, whose baseline is the batch mean), their total, and for a VQC the
+/// parameters inside its gates.
+#[test]
+fn config_json_splits_trained_parameters_into_policy_and_critic() {
+    let d = tmpdir();
+    // (preset, policy, baseline, circuit): a 4-64-64-2 MLP is 4,610; the
+    // 4-64-64-1 critic 4,545; the paper's VQC 36 angles; vqc-reupload 36
+    // angles + 12 input scales (in the gates) + 2 output weights (classical).
+    for (preset, policy, baseline, circuit) in [
+        ("mlp-64", 4610, 0, None),
+        ("mlp-64+critic", 4610, 4545, None),
+        ("vqc-paper", 36, 0, Some(36)),
+        ("vqc-paper+critic", 36, 4545, Some(36)),
+        ("vqc-reupload", 50, 0, Some(48)),
+        ("vqc-reupload+critic", 50, 4545, Some(48)),
+    ] {
+        let exp = preset.replace('+', "_");
+        let dir = train(d.path(), &exp, &["--preset", preset, "--episodes", "2"]);
+        let cfg: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("config.json")).unwrap())
+                .unwrap();
+        assert_eq!(cfg["num_params"], policy, "{preset}");
+        assert_eq!(cfg["baseline_params"], baseline, "{preset}");
+        assert_eq!(cfg["total_params"], policy + baseline, "{preset}");
+        match circuit {
+            Some(c) => assert_eq!(cfg["circuit_params"], c, "{preset}"),
+            None => assert!(cfg.get("circuit_params").is_none(), "{preset}"),
+        }
+        let want = if baseline == 0 { "mean" } else { "value" };
+        assert_eq!(cfg["train"]["baseline"], want, "{preset}");
+        assert_eq!(
+            preset.ends_with("+critic"),
+            baseline > 0,
+            "{preset}: the name says it"
+        );
+    }
+}

@@ -189,6 +189,19 @@ fn bad_matrix_files_get_clear_errors() {
             base.replace("plants = [\"cartpole\"]", "plants = [\"cartpol\"]"),
             "unknown plant `cartpol`",
         ),
+        (
+            "also_greedy_with_greedy",
+            base.replace(
+                "eval_episodes = 4",
+                "eval_episodes = 4\ngreedy = true\nalso_greedy = true",
+            ),
+            "`matrix.also_greedy = true` adds greedy evaluations",
+        ),
+        (
+            "agent_name_with_slash",
+            base.replace("name = \"mlp-8\"", "name = \"../mlp-8\""),
+            "agent name \"../mlp-8\" is not usable as part of a cell directory",
+        ),
     ];
     for (name, text, want) in cases {
         let p = d.path().join(format!("{name}.toml"));
@@ -305,4 +318,57 @@ fn result_files_read_back_and_damage_is_named() {
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("eval.csv:3"), "{}", stderr(&o));
     assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
+}
+
+/// `also_greedy`: every σ is evaluated with sampled and with greedy actions on
+/// the same episode seeds, in eval.csv, eval_episodes.csv and summary.csv; the
+/// sampled rows are exactly those of the same matrix without it, and a
+/// resumed run keeps the cells.
+#[test]
+fn also_greedy_adds_greedy_rows_beside_the_sampled_ones() {
+    let d = tmpdir();
+    let base = std::fs::read_to_string(manifest("tests/matrices/small.toml")).unwrap();
+    let both = d.path().join("both.toml");
+    std::fs::write(
+        &both,
+        base.replace("eval_episodes = 4", "eval_episodes = 4\nalso_greedy = true"),
+    )
+    .unwrap();
+    let (one_out, both_out) = (d.path().join("one"), d.path().join("both"));
+    run_matrix("tests/matrices/small.toml", &one_out, &["--jobs", "2"]);
+    let o = matrix_cmd(&both, &both_out, &["--jobs", "2"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let cell = "cells/cartpole__mlp-8__s0__n0";
+    let eval = std::fs::read_to_string(both_out.join(cell).join("eval.csv")).unwrap();
+    let modes: Vec<&str> = eval
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(2).unwrap())
+        .collect();
+    assert_eq!(modes, ["false", "false", "true", "true"], "{eval}");
+    // The sampled half is the single-mode run's eval.csv, byte for byte.
+    let single = std::fs::read_to_string(one_out.join(cell).join("eval.csv")).unwrap();
+    let sampled: Vec<&str> = eval.lines().take(3).collect();
+    assert_eq!(sampled, single.lines().collect::<Vec<_>>());
+    let episodes = std::fs::read_to_string(both_out.join(cell).join("eval_episodes.csv")).unwrap();
+    assert!(
+        episodes.starts_with("sigma,greedy,episode,return,length,gate_noise\n"),
+        "{episodes}"
+    );
+    assert_eq!(episodes.lines().count(), 1 + 2 * 2 * 4);
+    let summary = std::fs::read_to_string(both_out.join("summary.csv")).unwrap();
+    assert_eq!(summary.lines().count(), 1 + 6 * 2 * 2, "{summary}");
+    assert!(summary.lines().next().unwrap().contains("baseline_params"));
+    // A resume verifies and keeps every cell.
+    let o = matrix_cmd(&both, &both_out, &["--jobs", "2", "--resume"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("computed again"), "{}", stderr(&o));
+    // The report puts both side by side.
+    let o = cpsbench(&["report", both_out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let md = std::fs::read_to_string(both_out.join("report/summary.md")).unwrap();
+    assert!(
+        md.contains("Greedy return") && md.contains("Probability of improvement"),
+        "{md}"
+    );
 }

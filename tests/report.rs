@@ -19,6 +19,11 @@ struct Opts {
     plants: Vec<&'static str>,
     greedy: bool,
     paper: bool,
+    /// Today's layout: greedy rows beside the sampled ones (`also_greedy`),
+    /// the `baseline_params` column (the MLP as a `+critic` hybrid),
+    /// `circuit_params` in config.json and every cell's eval_episodes.csv.
+    /// Without it, the files of an older run (which must still report).
+    also_greedy: bool,
 }
 
 fn write(path: &Path, text: &str) {
@@ -38,7 +43,7 @@ fn synthetic_dir(dir: &Path, o: &Opts) {
         "name": "synthetic", "seed": 7, "plants": o.plants, "agents": agents,
         "agent_order": ["mlp-64", "vqc-paper"], "seeds": [0, 1, 2, 3, 4],
         "train_noise": [0.0], "eval_noise": SIGMAS, "eval_episodes": M,
-        "greedy": o.greedy, "paper": o.paper,
+        "greedy": o.greedy, "paper": o.paper, "also_greedy": o.also_greedy,
     });
     write(
         &dir.join("matrix.json"),
@@ -46,8 +51,13 @@ fn synthetic_dir(dir: &Path, o: &Opts) {
     );
     let mut csv = String::from(
         "cell,plant,agent,seed,train_noise,sigma,episodes,greedy,mean_return,std_return,\
-         success_rate,mean_length,num_params,train_episodes,train_env_steps,train_last100_mean\n",
+         success_rate,mean_length,num_params,train_episodes,train_env_steps,train_last100_mean",
     );
+    csv.push_str(if o.also_greedy {
+        ",baseline_params\n"
+    } else {
+        "\n"
+    });
     for plant in &o.plants {
         for (agent, base, params, secs) in [
             ("mlp-64", MLP_RET, 4610, [10.0, 11.0, 12.0, 13.0, 14.0]),
@@ -56,18 +66,45 @@ fn synthetic_dir(dir: &Path, o: &Opts) {
             for seed in 0..5u64 {
                 let cell = format!("{plant}__{agent}__s{seed}__n0");
                 let steps = 1000 * (seed as usize + 1);
-                for &sigma in &SIGMAS {
-                    // Return falls by 200·σ; within-seed episode std is 5.
-                    let ret = base[seed as usize] - 200.0 * sigma;
-                    let succ = if agent == "mlp-64" { 0.9 } else { 0.0 };
-                    let _ = writeln!(
-                        csv,
-                        "{cell},{plant},{agent},{seed},0.0,{sigma:?},{M},{},{ret:?},5.0,{succ},{ret:?},{params},{EPISODES},{steps},{:?}",
-                        o.greedy,
-                        ret - 1.0
-                    );
+                let baseline = if agent == "mlp-64" { 4545 } else { 0 };
+                let mut episodes = String::from("sigma,greedy,episode,return,length\n");
+                let modes: &[bool] = if o.also_greedy {
+                    &[false, true]
+                } else {
+                    &[o.greedy]
+                };
+                for &greedy in modes {
+                    for &sigma in &SIGMAS {
+                        // Return falls by 200·σ; within-seed episode std is 5;
+                        // greedy actions add 5 (capped at 500).
+                        let sampled = base[seed as usize] - 200.0 * sigma;
+                        let ret = if greedy && o.also_greedy {
+                            (sampled + 5.0).min(500.0)
+                        } else {
+                            sampled
+                        };
+                        let succ = if agent == "mlp-64" { 0.9 } else { 0.0 };
+                        let _ = write!(
+                            csv,
+                            "{cell},{plant},{agent},{seed},0.0,{sigma:?},{M},{greedy},{ret:?},5.0,{succ},{ret:?},{params},{EPISODES},{steps},{:?}",
+                            ret - 1.0
+                        );
+                        if o.also_greedy {
+                            let _ = write!(csv, ",{baseline}");
+                        }
+                        csv.push('\n');
+                        // M episodes around `ret`: ret − 4.5 … ret + 4.5, capped at 500.
+                        for e in 0..M {
+                            let r = (ret + e as f64 - 4.5).min(500.0);
+                            let _ =
+                                writeln!(episodes, "{sigma:?},{greedy},{e},{r:?},{}", r as usize);
+                        }
+                    }
                 }
                 let cdir = dir.join("cells").join(&cell);
+                if o.also_greedy {
+                    write(&cdir.join("eval_episodes.csv"), &episodes);
+                }
                 let mut log = String::from("episode,return,length,loss,grad_norm,lr,env_steps\n");
                 for e in 0..EPISODES {
                     let r = if agent == "mlp-64" {
@@ -86,10 +123,15 @@ fn synthetic_dir(dir: &Path, o: &Opts) {
                     "env_steps": steps, "us_per_step": 2.5, "eval_env_steps": 4000,
                 });
                 write(&cdir.join("timing.json"), &timing.to_string());
-                write(
-                    &cdir.join("config.json"),
-                    &serde_json::json!({"train": agents[agent], "num_params": params}).to_string(),
-                );
+                let config = if o.also_greedy {
+                    let circuit = (agent == "vqc-paper").then_some(36);
+                    serde_json::json!({"train": agents[agent], "num_params": params,
+                        "baseline_params": baseline, "total_params": params + baseline,
+                        "circuit_params": circuit})
+                } else {
+                    serde_json::json!({"train": agents[agent], "num_params": params})
+                };
+                write(&cdir.join("config.json"), &config.to_string());
             }
         }
     }
@@ -101,6 +143,7 @@ fn paper_opts() -> Opts {
         plants: vec!["cartpole"],
         greedy: false,
         paper: true,
+        also_greedy: false,
     }
 }
 
@@ -226,7 +269,7 @@ fn check_svg(path: &Path) {
 }
 
 #[test]
-fn report_writes_all_eight_plots() {
+fn report_writes_all_ten_plots() {
     // Kept under target/tmp (not a tempdir) so the last sample report can be
     // opened and looked at: target/tmp/report_sample/report/.
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("report_sample");
@@ -234,12 +277,13 @@ fn report_writes_all_eight_plots() {
     let dir = dir.as_path();
     synthetic_dir(dir, &paper_opts());
     let summary = write_report(dir).unwrap();
-    assert_eq!(summary.files.len(), 9, "{:?}", summary.files);
+    assert_eq!(summary.files.len(), 11, "{:?}", summary.files);
     for stem in [
         "learning_curves",
         "last100",
         "noise_robustness",
         "efficiency",
+        "profile",
     ] {
         let png = dir.join("report").join(format!("{stem}.png"));
         let svg = dir.join("report").join(format!("{stem}.svg"));
@@ -284,11 +328,12 @@ fn greedy_non_paper_multi_plant_report() {
             plants: vec!["cartpole", "acrobot"],
             greedy: true,
             paper: false,
+            also_greedy: false,
         },
     );
     let summary = write_report(dir).unwrap();
-    // summary.md + 2 plants × 4 figures × 2 formats.
-    assert_eq!(summary.files.len(), 17);
+    // summary.md + 2 plants × 5 figures × 2 formats.
+    assert_eq!(summary.files.len(), 21);
     for plant in ["cartpole", "acrobot"] {
         check_png(&dir.join(format!("report/learning_curves_{plant}.png")));
         check_svg(&dir.join(format!("report/efficiency_{plant}.svg")));
@@ -396,4 +441,84 @@ fn missing_timing_is_not_fatal() {
         .find(|l| l.starts_with("| `vqc-paper`"))
         .unwrap();
     assert!(vqc.contains("| n/a |"), "{vqc}");
+}
+
+/// Today's files: greedy beside sampled, the parameter split, efficiency at
+/// equal work, the probability of improvement and the performance profiles,
+/// each with numbers worked out by hand from the synthetic data.
+#[test]
+fn report_compares_agents_and_splits_parameters() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    synthetic_dir(
+        dir,
+        &Opts {
+            also_greedy: true,
+            ..paper_opts()
+        },
+    );
+    write_report(dir).unwrap();
+    let md = std::fs::read_to_string(dir.join("report/summary.md")).unwrap();
+
+    // Table I: sampled as before, greedy beside it (+5, capped at 500:
+    // 485, 495, 500, 500, 500 → 496.0 ± 6.5).
+    let t1 = table(&md, "### Table I");
+    assert!(t1.contains("Greedy return"), "{t1}");
+    let mlp = t1.lines().find(|l| l.starts_with("| `mlp-64`")).unwrap();
+    assert!(mlp.contains("| 492.8 ± 8.2 |"), "{mlp}");
+    assert!(mlp.contains("| 496.0 ± 6.5 |"), "{mlp}");
+    let t2 = table(&md, "### Table II");
+    assert!(t2.contains("`vqc-paper` greedy"), "{t2}");
+
+    // Parameters: policy | critic | total.
+    let eff = table(&md, "### Efficiency — parameters");
+    let mlp = eff.lines().find(|l| l.starts_with("| `mlp-64`")).unwrap();
+    assert!(mlp.contains("| 4,610 | 4,545 | 9,155 |"), "{mlp}");
+    let vqc = eff
+        .lines()
+        .find(|l| l.starts_with("| `vqc-paper`"))
+        .unwrap();
+    assert!(vqc.contains("| 36 | 0 | 36 |"), "{vqc}");
+
+    // Equal work: 2.5 µs/step = 2.50 ms per 1,000 steps; ms per update =
+    // train seconds (10…14) / 150 updates → 80.0 ± 10.5; the VQC's returns
+    // (9…21) never reach 195; its hardware estimate is, per seed with
+    // steps = 1000·(seed+1): steps·73 executions × 1,000 shots × 250 µs
+    // + (steps + 150) × 0.1 s, mean 55,065 s = 15.3 h.
+    let work = table(&md, "### Efficiency at equal work");
+    assert!(work.contains("estimate, not a measurement"), "{work}");
+    let mlp = work.lines().find(|l| l.starts_with("| `mlp-64`")).unwrap();
+    assert!(mlp.contains("| 2.50 ± 0.00 | 80.0 ± 10.5 |"), "{mlp}");
+    assert!(mlp.contains("(5/5 seeds)"), "{mlp}");
+    let vqc = work
+        .lines()
+        .find(|l| l.starts_with("| `vqc-paper`"))
+        .unwrap();
+    assert!(vqc.contains("| never | never |"), "{vqc}");
+    assert!(vqc.contains("| 36 | 3,000 | 219,000 | ≈ 15.3 h |"), "{vqc}");
+
+    // Every MLP seed beats every VQC seed: P = 1 with a point interval.
+    let poi = table(&md, "### Probability of improvement");
+    let row = poi
+        .lines()
+        .find(|l| l.starts_with("| `mlp-64` | `vqc-paper`"))
+        .unwrap();
+    assert!(row.contains("| 1.00 | [1.00, 1.00] |"), "{row}");
+
+    // Profiles (CartPole's τ grid, the last two 475 and 500): every MLP run
+    // (480…500) and episode (ret − 4.5 … ret + 4.5, capped at 500; seed 0's
+    // lowest is 475.5) is ≥ 475; ≥ 500: one run of five, and 9 of the 50
+    // episodes (seed 3's e = 6…9, seed 4's e = 5…9) → 0.20 / 0.18.
+    let prof = table(&md, "### Performance profiles");
+    assert!(
+        prof.contains("τ = 195") && prof.contains("τ = 475"),
+        "{prof}"
+    );
+    let mlp = prof.lines().find(|l| l.starts_with("| `mlp-64`")).unwrap();
+    assert!(mlp.ends_with("| 1.00 / 1.00 | 0.20 / 0.18 |"), "{mlp}");
+    let vqc = prof
+        .lines()
+        .find(|l| l.starts_with("| `vqc-paper`"))
+        .unwrap();
+    assert!(vqc.ends_with("| 0.00 / 0.00 |"), "{vqc}");
 }

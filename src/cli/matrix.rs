@@ -11,7 +11,9 @@ use cpsbench::matrix::{self, Matrix, RunOptions, Shard};
 pub struct MatrixArgs {
     /// The matrix file (TOML): plants, agents, seeds, training/evaluation noise, M.
     /// An `[[agents]]` table with `onnx = "model.onnx"` (relative to the file) is an ONNX
-    /// policy, evaluated only.
+    /// policy, evaluated only. `greedy = true` evaluates with argmax actions;
+    /// `also_greedy = true` evaluates every σ with sampled and with greedy actions
+    /// (`greedy_episodes = N`: N greedy rollouts instead of M).
     pub file: PathBuf,
     /// Worker threads (cells run in parallel; each cell is single-threaded). Default: all cores.
     #[arg(long)]

@@ -366,9 +366,16 @@ pub fn run(a: TrainArgs, given: &[String]) -> anyhow::Result<()> {
         train: cfg.clone(),
         noise,
         plant_source: spec.source.clone(),
-        num_params: outcome.policy.num_params(),
+        num_params: 0,
+        baseline_params: 0,
+        total_params: 0,
+        circuit_params: None,
         sources: resolved.sources,
-    };
+    }
+    .with_params(train::ParamCounts::of(
+        outcome.policy.as_ref(),
+        outcome.baseline_params,
+    ));
     save_run(&dir, &rc, &outcome)?;
     print_summary(&dir, &rc, &outcome.log, outcome.seconds, outcome.env_steps);
     if let Some(r) = prog.recorder {
@@ -390,9 +397,11 @@ fn print_summary(dir: &Path, rc: &RunConfig, log: &[EpisodeLog], seconds: f64, s
     let ma10: f64 = tail.iter().map(|r| r.ret).sum::<f64>() / tail.len() as f64;
     let (m, s) = episode::mean_std(&last);
     println!(
-        "trained {} ({} parameters) on {} for {} episodes in {:.2} s ({} env steps, {:.2} µs/step)",
+        "trained {} ({} parameters: {} policy + {} baseline) on {} for {} episodes in {:.2} s ({} env steps, {:.2} µs/step)",
         rc.train.agent.as_str(),
+        rc.total_params,
         rc.num_params,
+        rc.baseline_params,
         rc.train.plant,
         n,
         seconds,

@@ -44,9 +44,16 @@ pub fn run_cell(m: &Matrix, cell: &Cell, out: &Path) -> anyhow::Result<(CellResu
         train: cell.config.clone(),
         noise: noise.clone(),
         plant_source: spec.source.clone(),
-        num_params: outcome.policy.num_params(),
+        num_params: 0,
+        baseline_params: 0,
+        total_params: 0,
+        circuit_params: None,
         sources: cell.sources.clone(),
-    };
+    }
+    .with_params(train::ParamCounts::of(
+        outcome.policy.as_ref(),
+        outcome.baseline_params,
+    ));
     train::save_run(&partial, &rc, &outcome)?;
     // save_run wrote the training timing; the cell's adds its evaluation.
     let timing =
@@ -92,6 +99,9 @@ fn run_onnx_cell(
         noise: NoiseConfig::default(),
         plant_source: spec.source.clone(),
         num_params: policy.num_weights(),
+        baseline_params: 0,
+        total_params: policy.num_weights(),
+        circuit_params: None,
         sources: cell.sources.clone(),
     };
     crate::results::write_config(&partial, &rc)?;
@@ -110,23 +120,44 @@ fn run_onnx_cell(
     ))
 }
 
-/// The evaluation conditions of a cell, in result-file order: every σ; for a
-/// VQC agent of a matrix with a hardware sweep, every σ under the sweep's
-/// first level, then every further level at the first σ (a level × σ grid
-/// would multiply the evaluation cost for little: σ and gate noise are
+/// One evaluation condition of a cell: σ (index `sigma_index` of the sweep),
+/// the action mode, and the hardware-noise level for a VQC.
+#[derive(Clone, Debug)]
+struct Condition {
+    hardware: Option<HardwareLevel>,
+    sigma_index: usize,
+    sigma: f64,
+    greedy: bool,
+}
+
+/// The evaluation conditions of a cell, in result-file order: every σ in each
+/// action mode ([`Matrix::eval_modes`]); for a VQC agent of a matrix with a
+/// hardware sweep, those under the sweep's first level, then every further
+/// level at the first σ in the primary mode (a level × σ × mode grid would
+/// multiply the evaluation cost for little: σ, action mode and gate noise are
 /// studied one at a time).
-fn conditions(m: &Matrix, cell: &Cell) -> Vec<(Option<HardwareLevel>, usize, f64)> {
+fn conditions(m: &Matrix, cell: &Cell) -> Vec<Condition> {
     let quantum = cell.onnx.is_none() && cell.config.agent == AgentKind::Quantum;
     let first = m.eval_hardware.first().filter(|_| quantum);
-    let mut out: Vec<(Option<HardwareLevel>, usize, f64)> = m
-        .eval_noise
-        .iter()
-        .enumerate()
-        .map(|(j, s)| (first.cloned(), j, *s))
-        .collect();
+    let mut out = Vec::new();
+    for greedy in m.eval_modes() {
+        for (j, s) in m.eval_noise.iter().enumerate() {
+            out.push(Condition {
+                hardware: first.cloned(),
+                sigma_index: j,
+                sigma: *s,
+                greedy,
+            });
+        }
+    }
     if first.is_some() {
         for h in &m.eval_hardware[1..] {
-            out.push((Some(h.clone()), 0, m.eval_noise[0]));
+            out.push(Condition {
+                hardware: Some(h.clone()),
+                sigma_index: 0,
+                sigma: m.eval_noise[0],
+                greedy: m.greedy,
+            });
         }
     }
     out
@@ -134,7 +165,9 @@ fn conditions(m: &Matrix, cell: &Cell) -> Vec<(Option<HardwareLevel>, usize, f64
 
 /// Evaluates `policy` under every condition of the cell (and records, if the
 /// matrix says so, into `dir`). Returns the evaluations, their wall seconds
-/// and steps.
+/// and steps. Every condition uses the same episode seeds (common random
+/// numbers), so greedy-vs-sampled or level-vs-level differences are the
+/// condition's alone.
 fn evaluate_cell(
     m: &Matrix,
     cell: &Cell,
@@ -146,9 +179,9 @@ fn evaluate_cell(
     let mut evals = Vec::new();
     let mut eval_steps = 0usize;
     let conditions = conditions(m, cell);
-    for (h, j, s) in &conditions {
-        let setup = eval_setup(m, cell, spec, *j, *s, h.clone());
-        let r = eval::evaluate(policy, &setup, m.eval_episodes)?;
+    for c in &conditions {
+        let setup = eval_setup(cell, spec, c);
+        let r = eval::evaluate(policy, &setup, m.episodes_for(c.greedy))?;
         eval_steps += r.lengths.iter().sum::<usize>();
         evals.push(r);
     }
@@ -158,43 +191,41 @@ fn evaluate_cell(
     Ok((evals, t_eval.elapsed().as_secs_f64(), eval_steps))
 }
 
-/// The evaluation condition of a cell at σ (index `j` of the sweep), under
-/// hardware level `hardware`. Episode seeds do not depend on the level, so
-/// every level sees the same episodes (common random numbers).
-fn eval_setup(
-    m: &Matrix,
-    cell: &Cell,
-    spec: &Arc<PlantSpec>,
-    j: usize,
-    sigma: f64,
-    hardware: Option<HardwareLevel>,
-) -> eval::EvalSetup {
+/// The evaluation setup of a cell under condition `c`. Episode seeds do not
+/// depend on the level or the action mode, so every condition sees the same
+/// episodes (common random numbers).
+fn eval_setup(cell: &Cell, spec: &Arc<PlantSpec>, c: &Condition) -> eval::EvalSetup {
     eval::EvalSetup {
         spec: spec.clone(),
         backend: cell.config.backend,
         base_noise: NoiseConfig::default(),
-        sigma,
-        sigma_index: j,
+        sigma: c.sigma,
+        sigma_index: c.sigma_index,
         seed: cell.eval_seed,
-        greedy: m.greedy,
-        hardware,
+        greedy: c.greedy,
+        hardware: c.hardware.clone(),
     }
 }
 
 /// Records, per condition, the best, worst and median evaluation episode of a
 /// cell into `eval_sigma<σ>.rrd` (`eval_<level>_sigma<σ>.rrd` under a hardware
 /// level), re-running those episodes from their seeds, so a big matrix stays
-/// at a few hundred kB of recordings per cell and condition.
+/// at a few hundred kB of recordings per cell and condition. Only the matrix's
+/// primary action mode (`greedy`) is recorded.
 fn record_cell(
     m: &Matrix,
     cell: &Cell,
     spec: &Arc<PlantSpec>,
     policy: &mut dyn Inference,
-    conditions: &[(Option<HardwareLevel>, usize, f64)],
+    conditions: &[Condition],
     evals: &[eval::EvalSummary],
     dir: &Path,
 ) -> anyhow::Result<()> {
-    for ((h, j, sigma), r) in conditions.iter().zip(evals) {
+    for (c, r) in conditions.iter().zip(evals) {
+        if c.greedy != m.greedy {
+            continue;
+        }
+        let h = &c.hardware;
         let picks = crate::record::best_worst_median_labeled(&r.returns);
         let under = h
             .as_ref()
@@ -218,7 +249,7 @@ fn record_cell(
             None => format!("eval_sigma{}", r.sigma),
         };
         let path = dir.join(format!("{stem}.rrd"));
-        let setup = eval_setup(m, cell, spec, *j, *sigma, h.clone());
+        let setup = eval_setup(cell, spec, c);
         crate::record::record_eval_episodes(&path, policy, &setup, &episodes, &meta)?;
     }
     Ok(())

@@ -89,6 +89,19 @@ pub(super) struct Agents {
     pub onnx: BTreeMap<String, OnnxAgent>,
 }
 
+/// An agent name becomes part of a cell directory's name: letters, digits and
+/// `. _ - + @` only (so `mlp-64+critic` and `vqc-reupload@ibm_fez` pass, a
+/// `/` or a leading `.` cannot escape or hide in `cells/`), at most 64 bytes.
+fn check_agent_name(name: &str) -> anyhow::Result<()> {
+    let ok_char = |c: char| c.is_ascii_alphanumeric() || "._-+@".contains(c);
+    if name.is_empty() || name.len() > 64 || name.starts_with('.') || !name.chars().all(ok_char) {
+        anyhow::bail!(
+            "agent name {name:?} is not usable as part of a cell directory: use 1-64 letters, digits and . _ - + @, not starting with ."
+        );
+    }
+    Ok(())
+}
+
 /// Resolves `matrix.agents` (presets by name) and the `[[agents]]` tables of a
 /// matrix file; errors name the file, the agent and the field.
 pub(super) fn resolve_agents(
@@ -105,6 +118,7 @@ pub(super) fn resolve_agents(
     };
     let mut onnx = BTreeMap::new();
     let mut add = |name: String, layers: Vec<Layer>| -> anyhow::Result<()> {
+        check_agent_name(&name).map_err(|e| bad(format!("{e:#}")))?;
         for l in &layers {
             for forbidden in ["plant", "seed", "noise"] {
                 if l.values.contains_key(forbidden) {

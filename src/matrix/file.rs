@@ -52,6 +52,16 @@ pub struct MatrixSection {
     /// Argmax actions at evaluation instead of sampling.
     #[serde(default)]
     pub greedy: bool,
+    /// Evaluate every σ twice: with sampled actions and with greedy ones, on
+    /// the same episode seeds (needs `greedy = false`). The report then shows
+    /// both side by side.
+    #[serde(default)]
+    pub also_greedy: bool,
+    /// Rollouts per σ of the `also_greedy` pass (default: `eval_episodes`).
+    /// Greedy returns spread little, and a study with a time budget (the
+    /// paper's, ≤ 60 s) can afford fewer of them.
+    #[serde(default)]
+    pub greedy_episodes: Option<usize>,
     /// This matrix is the paper's study: put the published numbers beside ours.
     #[serde(default)]
     pub paper: bool,
@@ -115,6 +125,13 @@ pub struct Matrix {
     pub eval_episodes: usize,
     /// Greedy (argmax) evaluation actions instead of sampled ones.
     pub greedy: bool,
+    /// Also evaluate with greedy actions (beside the sampled ones), on the
+    /// same episode seeds. Absent (false) in files written before it existed.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub also_greedy: bool,
+    /// Rollouts per σ of the `also_greedy` pass, when it differs from `eval_episodes`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub greedy_episodes: Option<usize>,
     /// This matrix is the paper's study: print the paper's numbers beside ours.
     #[serde(default)]
     pub paper: bool,
@@ -167,6 +184,26 @@ impl Matrix {
     /// (the others are the hardware-noise study's).
     pub fn is_main_level(&self, label: &str) -> bool {
         label.is_empty() || self.eval_hardware.first().is_some_and(|l| l.label == label)
+    }
+
+    /// The action modes every σ is evaluated with, in `eval.csv` order:
+    /// `[greedy]` alone, or `[false, true]` (sampled, then greedy) with
+    /// `also_greedy`.
+    pub fn eval_modes(&self) -> Vec<bool> {
+        if self.also_greedy && !self.greedy {
+            vec![false, true]
+        } else {
+            vec![self.greedy]
+        }
+    }
+
+    /// Rollouts per σ in action mode `greedy`: `greedy_episodes` for the
+    /// `also_greedy` pass, else `eval_episodes`.
+    pub fn episodes_for(&self, greedy: bool) -> usize {
+        match self.greedy_episodes {
+            Some(n) if greedy && !self.greedy => n,
+            _ => self.eval_episodes,
+        }
     }
 
     /// Reads and validates a matrix file.
@@ -222,6 +259,19 @@ impl Matrix {
                 )));
             }
         }
+        if m.also_greedy && m.greedy {
+            return Err(bad(
+                "`matrix.also_greedy = true` adds greedy evaluations to sampled ones; with `greedy = true` every evaluation is already greedy (set one of them)".into(),
+            ));
+        }
+        if m.greedy_episodes.is_some() && !m.also_greedy {
+            return Err(bad(
+                "`matrix.greedy_episodes` sets the rollouts of the `also_greedy` pass; set `also_greedy = true` too (or remove it)".into(),
+            ));
+        }
+        if m.greedy_episodes == Some(0) {
+            return Err(bad("`matrix.greedy_episodes` must be at least 1".into()));
+        }
         if m.eval_episodes == 0 {
             return Err(bad("`matrix.eval_episodes` must be at least 1".into()));
         }
@@ -262,6 +312,8 @@ impl Matrix {
             eval_noise: m.eval_noise.clone(),
             eval_episodes: m.eval_episodes,
             greedy: m.greedy,
+            also_greedy: m.also_greedy,
+            greedy_episodes: m.greedy_episodes,
             paper: m.paper,
             record: m.record,
             eval_hardware,

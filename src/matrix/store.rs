@@ -134,13 +134,15 @@ pub fn eval_csv(evals: &[EvalSummary]) -> String {
     results::csv_text(&eval_rows(evals))
 }
 
-/// The `eval_episodes.csv` rows: every evaluation episode, σ by σ.
+/// The `eval_episodes.csv` rows: every evaluation episode, σ by σ (and, when
+/// a cell evaluates both action modes, sampled first, then greedy).
 fn eval_episode_rows(evals: &[EvalSummary]) -> Vec<EvalEpisodeRow> {
     let mut rows = Vec::new();
     for r in evals {
         for (e, (ret, len)) in r.returns.iter().zip(&r.lengths).enumerate() {
             rows.push(EvalEpisodeRow {
                 sigma: r.sigma,
+                greedy: r.greedy,
                 episode: e,
                 ret: *ret,
                 length: *len,

@@ -31,6 +31,7 @@ pub fn write_summary(m: &Matrix, out: &Path) -> anyhow::Result<usize> {
         let evals: Vec<EvalRow> = results::read_csv(&dir.join(results::EVAL))?;
         let train = TrainTotals {
             num_params: cfg.num_params,
+            baseline_params: cfg.baseline_params,
             train_episodes: log.len(),
             train_env_steps: log.last().map_or(0, |r| r.env_steps),
             train_last100_mean: last100,
@@ -58,9 +59,11 @@ pub fn text_summary(m: &Matrix, out: &Path) -> anyhow::Result<String> {
     let rows: Vec<SummaryRow> = results::read_csv(&out.join(results::SUMMARY))?;
     // Keyed by σ as written, so the lookup below matches exactly what is in the file.
     let mut by: BTreeMap<(String, String, String), Vec<f64>> = BTreeMap::new();
+    // The matrix's primary action mode and hardware level; `also_greedy`
+    // rows and the other levels are in the report.
     for r in rows
         .into_iter()
-        .filter(|r| m.is_main_level(&r.eval.gate_noise))
+        .filter(|r| r.eval.greedy == m.greedy && m.is_main_level(&r.eval.gate_noise))
     {
         by.entry((r.cell.plant, r.cell.agent, fmt_f64(r.eval.sigma)))
             .or_default()

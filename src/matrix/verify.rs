@@ -70,25 +70,36 @@ fn check(m: &Matrix, cell: &Cell, out: &Path, plant_text: &str) -> Result<(), St
         ));
     }
     let evals: Vec<EvalRow> = results::read_csv(&dir.join(results::EVAL)).map_err(e)?;
-    let sigmas: Vec<u64> = evals.iter().map(|r| r.sigma.to_bits()).collect();
-    let want: Vec<u64> = m.eval_noise.iter().map(|s| s.to_bits()).collect();
-    if sigmas != want {
+    let modes = m.eval_modes();
+    let got: Vec<(u64, bool)> = evals
+        .iter()
+        .map(|r| (r.sigma.to_bits(), r.greedy))
+        .collect();
+    let want: Vec<(u64, bool)> = modes
+        .iter()
+        .flat_map(|g| m.eval_noise.iter().map(move |s| (s.to_bits(), *g)))
+        .collect();
+    if got != want {
         return Err(format!(
-            "{} has rows for σ = {:?}, the matrix evaluates σ = {:?}",
+            "{} has rows for (σ, greedy) = {:?}, the matrix evaluates σ = {:?} with greedy = {:?}",
             dir.join(results::EVAL).display(),
-            evals.iter().map(|r| r.sigma).collect::<Vec<_>>(),
-            m.eval_noise
+            evals
+                .iter()
+                .map(|r| (r.sigma, r.greedy))
+                .collect::<Vec<_>>(),
+            m.eval_noise,
+            modes
         ));
     }
     let episodes: Vec<EvalEpisodeRow> =
         results::read_csv(&dir.join(results::EVAL_EPISODES)).map_err(e)?;
-    if episodes.len() != m.eval_noise.len() * m.eval_episodes {
+    let per_sigma: usize = modes.iter().map(|g| m.episodes_for(*g)).sum();
+    if episodes.len() != m.eval_noise.len() * per_sigma {
         return Err(format!(
-            "{} has {} row(s), expected {} σ × {} episodes",
+            "{} has {} row(s), expected {} σ × {per_sigma} episodes (all modes)",
             dir.join(results::EVAL_EPISODES).display(),
             episodes.len(),
             m.eval_noise.len(),
-            m.eval_episodes
         ));
     }
     for (name, want) in &done.files {

@@ -106,6 +106,12 @@ pub fn summary_markdown(
         s.push('\n');
         s.push_str(&efficiency(study, plant, paper));
         s.push('\n');
+        s.push_str(&super::work::table(plant, paper));
+        s.push('\n');
+        s.push_str(&super::compare::probability_of_improvement(study, plant));
+        s.push('\n');
+        s.push_str(&super::compare::performance_profiles(study, plant));
+        s.push('\n');
         s.push_str("### Figures\n\n");
         for (title, stem) in [
             (
@@ -121,8 +127,12 @@ pub fn summary_markdown(
                 &stems.noise_robustness,
             ),
             (
-                "Fig. 5 — trainable parameters and training time",
+                "Fig. 5 — trained parameters (policy + critic), training time, cost per 1,000 env steps, circuit executions and the hardware estimate",
                 &stems.efficiency,
+            ),
+            (
+                "Performance profile — fraction of evaluation episodes (or runs) with return ≥ τ",
+                &stems.profile,
             ),
         ] {
             let _ = writeln!(s, "![{title}]({stem}.png)\n");

@@ -4,9 +4,10 @@
 //!
 //! ```text
 //! DIR/matrix.json ─┐
-//! DIR/summary.csv ─┼─► Study (per plant → per agent → per seed) ─┬─► summary.md  (Tables I, II, efficiency)
-//! DIR/cells/*/     ─┘                                            └─► plots: learning_curves, last100,
-//!   reward_log.csv, timing.json                                        noise_robustness, efficiency (.png + .svg)
+//! DIR/summary.csv ─┼─► Study (per plant → per agent → per seed) ─┬─► summary.md  (Tables I, II, efficiency,
+//! DIR/cells/*/     ─┘                                            │    equal work, P(X > Y), profiles)
+//!   reward_log.csv, timing.json, config.json, eval_episodes.csv  └─► plots: learning_curves, last100,
+//!                                                                      noise_robustness, efficiency, profile (.png + .svg)
 //! ```
 //!
 //! Every number across seeds is given two ways: mean ± sample std of the
@@ -20,9 +21,11 @@
 //!
 //! The modules, in the order the data flows: `study.rs` loads the directory
 //! (through the typed rows of [`crate::results`]), [`stats`] summarises seeds,
-//! [`tables`] and `markdown.rs` write `summary.md`, [`plots`] draws one file per
+//! [`tables`], [`work`] (efficiency at equal work), `compare.rs` (probability of
+//! improvement, performance profiles) and `markdown.rs` write `summary.md`, [`plots`] draws one file per
 //! figure, `paper.rs` holds the paper's numbers and `format.rs` the number formats.
 
+mod compare;
 mod format;
 pub mod hardware;
 mod markdown;
@@ -31,6 +34,7 @@ pub mod plots;
 pub mod stats;
 mod study;
 pub mod tables;
+pub mod work;
 
 use std::path::{Path, PathBuf};
 

@@ -117,11 +117,7 @@ pub fn stratified_bootstrap_ci(
     for _ in 0..opts.resamples {
         sample.clear();
         for s in strata.iter().filter(|s| !s.is_empty()) {
-            for _ in 0..s.len() {
-                // Portable index draw: 53 random bits scaled to [0, n).
-                let i = (rng::uniform(&mut rng, 0.0, s.len() as f64) as usize).min(s.len() - 1);
-                sample.push(s[i]);
-            }
+            resample_into(&mut rng, s, &mut sample);
         }
         replicates.push(statistic(&sample));
     }
@@ -131,6 +127,109 @@ pub fn stratified_bootstrap_ci(
         lo: percentile(&replicates, alpha),
         hi: percentile(&replicates, 1.0 - alpha),
     })
+}
+
+/// Draws `s.len()` scores of `s` uniformly with replacement into `out`
+/// (appending): one stratum of one bootstrap resample.
+fn resample_into(rng: &mut Rng, s: &[f64], out: &mut Vec<f64>) {
+    for _ in 0..s.len() {
+        // Portable index draw: 53 random bits scaled to [0, n).
+        let i = (rng::uniform(rng, 0.0, s.len() as f64) as usize).min(s.len() - 1);
+        out.push(s[i]);
+    }
+}
+
+/// P(X > Y) for one task: the probability that a run of X scores higher than
+/// a run of Y, ties counting one half — the Mann-Whitney U statistic over
+/// n·m, `(1/nm) Σᵢ Σⱼ S(xᵢ, yⱼ)` with S = 1, ½, 0 for >, =, < (rliable's
+/// `probability_of_improvement`). NaN when either side has no runs.
+pub fn prob_improvement(x: &[f64], y: &[f64]) -> f64 {
+    if x.is_empty() || y.is_empty() {
+        return f64::NAN;
+    }
+    let mut s = 0.0;
+    for a in x {
+        for b in y {
+            s += if a > b {
+                1.0
+            } else if a == b {
+                0.5
+            } else {
+                0.0
+            };
+        }
+    }
+    s / (x.len() * y.len()) as f64
+}
+
+/// The average over tasks of [`prob_improvement`] (rliable's aggregate
+/// P(X > Y)); `x[t]` and `y[t]` are the runs of task t. Tasks where either
+/// side has no runs are skipped; NaN when none is left.
+pub fn prob_improvement_tasks(x: &[&[f64]], y: &[&[f64]]) -> f64 {
+    let v: Vec<f64> = x
+        .iter()
+        .zip(y)
+        .map(|(a, b)| prob_improvement(a, b))
+        .filter(|p| !p.is_nan())
+        .collect();
+    mean(&v)
+}
+
+/// P(X > Y) over tasks with its percentile confidence interval from a
+/// stratified bootstrap: every resample draws X's runs and Y's runs anew,
+/// independently, within each task (rliable resamples the two score matrices
+/// independently, stratified by task). Deterministic in `opts.seed` and `stream`.
+pub fn prob_improvement_ci(
+    x: &[&[f64]],
+    y: &[&[f64]],
+    opts: &Bootstrap,
+    stream: &str,
+) -> (f64, Option<Interval>) {
+    let est = prob_improvement_tasks(x, y);
+    if est.is_nan() || opts.resamples == 0 {
+        return (est, None);
+    }
+    let mut rng: Rng = rng::stream(opts.seed, stream);
+    let mut replicates = Vec::with_capacity(opts.resamples);
+    let (mut xs, mut ys): (Vec<Vec<f64>>, Vec<Vec<f64>>) = (Vec::new(), Vec::new());
+    for _ in 0..opts.resamples {
+        xs.clear();
+        ys.clear();
+        for (a, b) in x.iter().zip(y) {
+            let (mut ra, mut rb) = (Vec::with_capacity(a.len()), Vec::with_capacity(b.len()));
+            resample_into(&mut rng, a, &mut ra);
+            resample_into(&mut rng, b, &mut rb);
+            xs.push(ra);
+            ys.push(rb);
+        }
+        let xr: Vec<&[f64]> = xs.iter().map(|v| v.as_slice()).collect();
+        let yr: Vec<&[f64]> = ys.iter().map(|v| v.as_slice()).collect();
+        replicates.push(prob_improvement_tasks(&xr, &yr));
+    }
+    replicates.sort_by(f64::total_cmp);
+    let alpha = (1.0 - opts.confidence) / 2.0;
+    (
+        est,
+        Some(Interval {
+            lo: percentile(&replicates, alpha),
+            hi: percentile(&replicates, 1.0 - alpha),
+        }),
+    )
+}
+
+/// A performance profile: for each threshold τ, the fraction of `scores`
+/// with score ≥ τ (rliable's score distribution, with ≥ so that τ = the
+/// horizon's return counts the episodes that reached it). Empty scores give NaN.
+pub fn performance_profile(scores: &[f64], taus: &[f64]) -> Vec<f64> {
+    taus.iter()
+        .map(|t| {
+            if scores.is_empty() {
+                f64::NAN
+            } else {
+                scores.iter().filter(|s| *s >= t).count() as f64 / scores.len() as f64
+            }
+        })
+        .collect()
 }
 
 /// Mean and population std of the union of groups given only each group's
@@ -311,6 +410,58 @@ mod tests {
         assert_eq!(s.n, 3);
         assert_eq!(s.mean.to_bits(), s.iqm.to_bits());
         assert!(s.std.is_some() && s.iqm_ci.is_some());
+    }
+
+    #[test]
+    fn probability_of_improvement_by_hand() {
+        // x = {1, 3}, y = {2, 2}: pairs (1,2) (1,2) (3,2) (3,2) → 0, 0, 1, 1 → ½.
+        assert!(close(prob_improvement(&[1.0, 3.0], &[2.0, 2.0]), 0.5));
+        // Ties count ½: x = {2}, y = {2, 1} → (½ + 1)/2 = ¾.
+        assert!(close(prob_improvement(&[2.0], &[2.0, 1.0]), 0.75));
+        // x = {5, 6, 7}, y = {1, 6}: 5>1, 5<6, 6>1, 6=6, 7>1, 7>6 → (1+0+1+½+1+1)/6 = 4.5/6.
+        assert!(close(prob_improvement(&[5.0, 6.0, 7.0], &[1.0, 6.0]), 0.75));
+        // Symmetry: P(X > Y) + P(Y > X) = 1.
+        let (x, y) = ([3.0, 9.0, 4.0], [4.0, 1.0]);
+        assert!(close(
+            prob_improvement(&x, &y) + prob_improvement(&y, &x),
+            1.0
+        ));
+        assert!(prob_improvement(&[], &[1.0]).is_nan());
+        // Two tasks average: task A P = 1 (x all above), task B P = 0 → ½.
+        let p = prob_improvement_tasks(&[&[9.0, 8.0], &[0.0]], &[&[1.0], &[5.0, 6.0]]);
+        assert!(close(p, 0.5));
+    }
+
+    #[test]
+    fn probability_of_improvement_interval() {
+        // Complete separation: every resample still has P = 1, a point interval.
+        let opts = Bootstrap::default();
+        let (p, ci) = prob_improvement_ci(
+            &[&[480.0, 490.0, 500.0]],
+            &[&[20.0, 25.0, 30.0]],
+            &opts,
+            "p",
+        );
+        assert!(close(p, 1.0));
+        assert_eq!(ci, Some(Interval { lo: 1.0, hi: 1.0 }));
+        // Overlap: the interval brackets the estimate, stays in [0, 1], and is reproducible.
+        let (x, y) = ([1.0, 4.0, 6.0, 8.0, 9.0], [2.0, 3.0, 5.0, 7.0, 10.0]);
+        let (p, ci) = prob_improvement_ci(&[&x], &[&y], &opts, "q");
+        assert!(close(p, 13.0 / 25.0), "{p}");
+        let ci = ci.unwrap();
+        assert!(
+            0.0 <= ci.lo && ci.lo < p && p < ci.hi && ci.hi <= 1.0,
+            "{ci:?}"
+        );
+        assert_eq!(prob_improvement_ci(&[&x], &[&y], &opts, "q").1, Some(ci));
+    }
+
+    #[test]
+    fn performance_profile_by_hand() {
+        let scores = [10.0, 200.0, 500.0, 500.0];
+        let f = performance_profile(&scores, &[0.0, 195.0, 475.0, 500.0, 501.0]);
+        assert_eq!(f, vec![1.0, 0.75, 0.5, 0.5, 0.0]);
+        assert!(performance_profile(&[], &[1.0])[0].is_nan());
     }
 
     #[test]

@@ -9,7 +9,7 @@ use anyhow::bail;
 
 use super::fmt_sigma;
 use crate::matrix::Matrix;
-use crate::results::{self, EvalRow, RewardLogReturn, SummaryRow, Timing};
+use crate::results::{self, EvalEpisodeRow, EvalRow, RewardLogProgress, SummaryRow, Timing};
 
 /// One cell: a seed of a series (an ONNX agent's cell has no training returns).
 #[derive(Debug, Clone)]
@@ -18,24 +18,61 @@ pub struct Cell {
     pub key: String,
     /// Training seed.
     pub seed: u64,
-    /// Trainable parameters.
+    /// Trained parameters of the policy.
     pub num_params: usize,
+    /// Trained parameters of the baseline/critic (0 when it trains none, and
+    /// for files written before the split was recorded).
+    pub baseline_params: usize,
+    /// VQC only: the parameters inside the circuit's gates (from `config.json`).
+    pub circuit_params: Option<usize>,
+    /// Episodes per policy update (from `config.json`; 1 if it does not say).
+    pub batch_episodes: usize,
     /// Training episodes.
     pub train_episodes: usize,
     /// Environment steps in training.
     pub train_env_steps: usize,
-    /// Evaluation rows, sorted by σ.
+    /// Evaluation rows in the matrix's primary action mode (`greedy`), sorted by σ.
     pub evals: Vec<EvalRow>,
+    /// The `also_greedy` evaluation rows (greedy actions beside sampled
+    /// ones), sorted by σ; empty when the matrix evaluated one mode.
+    pub greedy_evals: Vec<EvalRow>,
+    /// Every evaluation episode's return, `(σ, greedy, returns)`, from
+    /// `eval_episodes.csv`; empty when the file is absent.
+    pub eval_returns: Vec<(f64, bool, Vec<f64>)>,
     /// Per-episode training return from `reward_log.csv`.
     pub train_returns: Vec<f64>,
+    /// Cumulative environment steps after each training episode (empty when
+    /// `reward_log.csv` has no `env_steps` column).
+    pub train_steps: Vec<usize>,
     /// Wall clock, if `timing.json` was there.
     pub timing: Option<Timing>,
 }
 
 impl Cell {
-    /// The evaluation row at σ (within 1e-9), if any.
+    /// The evaluation row at σ (within 1e-9) in the primary mode, if any.
     pub fn at_sigma(&self, sigma: f64) -> Option<&EvalRow> {
         self.evals.iter().find(|r| (r.sigma - sigma).abs() < 1e-9)
+    }
+
+    /// The `also_greedy` evaluation row at σ, if any.
+    pub fn greedy_at_sigma(&self, sigma: f64) -> Option<&EvalRow> {
+        self.greedy_evals
+            .iter()
+            .find(|r| (r.sigma - sigma).abs() < 1e-9)
+    }
+
+    /// Every evaluation episode's return at σ in mode `greedy` (empty without
+    /// `eval_episodes.csv`).
+    pub fn episode_returns(&self, sigma: f64, greedy: bool) -> &[f64] {
+        self.eval_returns
+            .iter()
+            .find(|(s, g, _)| (s - sigma).abs() < 1e-9 && *g == greedy)
+            .map_or(&[], |(_, _, v)| v.as_slice())
+    }
+
+    /// Policy + baseline parameters.
+    pub fn total_params(&self) -> usize {
+        self.num_params + self.baseline_params
     }
 }
 
@@ -95,11 +132,12 @@ impl Study {
         let (rows, hardware): (Vec<SummaryRow>, Vec<SummaryRow>) = all_rows
             .into_iter()
             .partition(|r| meta.is_main_level(&r.eval.gate_noise));
+        // The sweep runs in the matrix's primary action mode only.
         let hardware: Vec<SummaryRow> = hardware
             .into_iter()
             .chain(
                 rows.iter()
-                    .filter(|r| !r.eval.gate_noise.is_empty())
+                    .filter(|r| !r.eval.gate_noise.is_empty() && r.eval.greedy == meta.greedy)
                     .cloned(),
             )
             .collect();
@@ -150,7 +188,7 @@ impl Study {
                             && &r.agent == agent
                             && (r.train_noise - noise).abs() < 1e-12
                         {
-                            cells.push(load_cell(dir, key, rs.clone())?);
+                            cells.push(load_cell(dir, key, rs.clone(), &meta)?);
                         }
                     }
                     if cells.is_empty() {
@@ -188,6 +226,16 @@ impl Study {
             plants,
             hardware,
         })
+    }
+
+    /// Whether any cell also has greedy evaluations beside the primary mode
+    /// (a matrix run with `also_greedy`).
+    pub fn has_greedy_column(&self) -> bool {
+        self.plants
+            .iter()
+            .flat_map(|p| &p.series)
+            .flat_map(|s| &s.cells)
+            .any(|c| !c.greedy_evals.is_empty())
     }
 
     /// `true` if every evaluation row used greedy actions, `false` if every
@@ -238,7 +286,23 @@ impl Study {
             Some(m) => format!("M = {m} episodes"),
             None => "M varies (see summary.csv) episodes".into(),
         };
-        format!("{actions}, {m} per seed and σ")
+        let also = if self.has_greedy_column() {
+            let mg = self
+                .plants
+                .iter()
+                .flat_map(|p| &p.series)
+                .flat_map(|s| &s.cells)
+                .flat_map(|c| &c.greedy_evals)
+                .map(|r| r.episodes)
+                .next()
+                .unwrap_or(0);
+            format!(
+                "; the *greedy* columns evaluate the same policies with argmax actions on the first {mg} of the same episode seeds per seed and σ"
+            )
+        } else {
+            String::new()
+        };
+        format!("{actions}, {m} per seed and σ{also}")
     }
 }
 
@@ -251,11 +315,50 @@ fn read_summary(path: &Path) -> anyhow::Result<Vec<SummaryRow>> {
     Ok(rows)
 }
 
-fn load_cell(dir: &Path, key: &str, mut rows: Vec<SummaryRow>) -> anyhow::Result<Cell> {
+fn load_cell(
+    dir: &Path,
+    key: &str,
+    mut rows: Vec<SummaryRow>,
+    meta: &Matrix,
+) -> anyhow::Result<Cell> {
+    let primary_greedy = meta.greedy;
     rows.sort_by(|a, b| a.eval.sigma.total_cmp(&b.eval.sigma));
     let cdir = dir.join("cells").join(key);
-    let log: Vec<RewardLogReturn> = results::read_csv(&cdir.join(results::REWARD_LOG))?;
+    let log: Vec<RewardLogProgress> = results::read_csv(&cdir.join(results::REWARD_LOG))?;
     let train_returns = log.iter().map(|r| r.ret).collect();
+    let train_steps = log.iter().map(|r| r.env_steps).collect::<Option<Vec<_>>>();
+    // config.json is read loosely (as JSON): only the counts the efficiency
+    // tables need, so a config from another version still reports.
+    let cfg: Option<serde_json::Value> = results::read_json(&cdir.join(results::CONFIG)).ok();
+    let circuit_params = cfg
+        .as_ref()
+        .and_then(|c| c.get("circuit_params"))
+        .and_then(|v| v.as_u64())
+        .map(|v| v as usize);
+    let batch_episodes = cfg
+        .as_ref()
+        .and_then(|c| c.pointer("/train/batch_episodes"))
+        .and_then(|v| v.as_u64())
+        .map_or(1, |v| v.max(1) as usize);
+    let episodes_path = cdir.join(results::EVAL_EPISODES);
+    let mut eval_returns: Vec<(f64, bool, Vec<f64>)> = Vec::new();
+    if episodes_path.exists() {
+        let eps: Vec<EvalEpisodeRow> = results::read_csv(&episodes_path)?;
+        // The hardware sweep's other levels share σ and mode with the main
+        // level; their episodes belong to the hardware section.
+        for e in eps
+            .into_iter()
+            .filter(|e| meta.is_main_level(&e.gate_noise))
+        {
+            match eval_returns
+                .iter_mut()
+                .find(|(s, g, _)| s.to_bits() == e.sigma.to_bits() && *g == e.greedy)
+            {
+                Some((_, _, v)) => v.push(e.ret),
+                None => eval_returns.push((e.sigma, e.greedy, vec![e.ret])),
+            }
+        }
+    }
     let timing_path = cdir.join(results::TIMING);
     let timing = if timing_path.exists() {
         Some(results::read_json::<Timing>(&timing_path)?)
@@ -264,15 +367,25 @@ fn load_cell(dir: &Path, key: &str, mut rows: Vec<SummaryRow>) -> anyhow::Result
     };
     // The cell's columns repeat on every σ row; the lowest σ's row speaks for them.
     let (seed, train) = (rows[0].cell.seed, rows[0].train.clone());
+    let (evals, greedy_evals): (Vec<EvalRow>, Vec<EvalRow>) = rows
+        .into_iter()
+        .map(|r| r.eval)
+        .partition(|e| e.greedy == primary_greedy);
     Ok(Cell {
         key: key.to_string(),
         seed,
         num_params: train.num_params,
+        baseline_params: train.baseline_params,
+        circuit_params,
+        batch_episodes,
         train_episodes: train.train_episodes,
         train_env_steps: train.train_env_steps,
         train_returns,
+        train_steps: train_steps.unwrap_or_default(),
         timing,
-        evals: rows.into_iter().map(|r| r.eval).collect(),
+        evals,
+        greedy_evals,
+        eval_returns,
     })
 }
 

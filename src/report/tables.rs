@@ -59,12 +59,12 @@ fn seeds_text(series: &Series) -> String {
     }
 }
 
-fn row(cells: &[String]) -> String {
+pub(super) fn row(cells: &[String]) -> String {
     format!("| {} |\n", cells.join(" | "))
 }
 
 /// A header row and its rule: the first `text_cols` columns left-aligned, numbers right-aligned.
-fn header(cols: &[String], text_cols: usize) -> String {
+pub(super) fn header(cols: &[String], text_cols: usize) -> String {
     let mut s = row(cols);
     let rule: Vec<String> = (0..cols.len())
         .map(|i| {
@@ -121,6 +121,11 @@ pub(super) fn table1(
     ]
     .map(String::from)
     .to_vec();
+    let greedy = study.has_greedy_column();
+    if greedy {
+        cols.push("Greedy return, mean ± std across seeds".into());
+        cols.push("Greedy success rate, %".into());
+    }
     if let Some(p) = paper.filter(|_| refs.iter().any(|r| r.is_some())) {
         cols.push(format!("Paper ({} episodes)", p.eval_episodes));
     }
@@ -148,6 +153,12 @@ pub(super) fn table1(
             fmt_pm(stats::mean(&len), stats::sample_std(&len), 1),
             terminal_variance(se),
         ];
+        if greedy {
+            let g = greedy_per_seed(se, sigma, |r| r.mean_return);
+            let gs = greedy_per_seed(se, sigma, |r| 100.0 * r.success_rate);
+            cells.push(fmt_pm_or_dash(&g));
+            cells.push(fmt_pm_or_dash(&gs));
+        }
         if cols.len() > cells.len() {
             cells.push(match pref {
                 Some(a) => format!(
@@ -161,6 +172,28 @@ pub(super) fn table1(
         s.push_str(&row(&cells));
     }
     s
+}
+
+/// The per-seed values of `f` over a series' `also_greedy` rows at σ.
+pub(super) fn greedy_per_seed(
+    series: &Series,
+    sigma: f64,
+    f: impl Fn(&EvalRow) -> f64,
+) -> Vec<f64> {
+    series
+        .cells
+        .iter()
+        .filter_map(|c| c.greedy_at_sigma(sigma).map(&f))
+        .collect()
+}
+
+/// mean ± sample std to one decimal, `–` without values.
+fn fmt_pm_or_dash(v: &[f64]) -> String {
+    if v.is_empty() {
+        "–".into()
+    } else {
+        fmt_pm(stats::mean(v), stats::sample_std(v), 1)
+    }
 }
 
 /// Episodes at the end of training whose spread is the paper's "terminal
@@ -199,10 +232,14 @@ pub(super) fn table2(
         "*Each agent: mean ± std across seeds of the per-seed mean return, then IQM [95% CI].*\n\n",
     );
     let refs = paper_agents(paper, plant);
+    let greedy = study.has_greedy_column();
     let mut cols = vec!["σ".to_string()];
     for (se, r) in plant.series.iter().zip(&refs) {
         cols.push(format!("`{}` mean ± std", se.label));
         cols.push(format!("`{}` IQM [95% CI]", se.label));
+        if greedy {
+            cols.push(format!("`{}` greedy", se.label));
+        }
         if let Some(a) = r {
             cols.push(format!("Paper {}", a.label));
         }
@@ -220,6 +257,11 @@ pub(super) fn table2(
                 let sm = summarize_one(study, &vals, &key);
                 cells.push(fmt_pm(sm.mean, sm.std, 1));
                 cells.push(fmt_iqm(sm.iqm, sm.iqm_ci, 1));
+            }
+            if greedy {
+                cells.push(fmt_pm_or_dash(&greedy_per_seed(se, sigma, |r| {
+                    r.mean_return
+                })));
             }
             if let Some(a) = r {
                 cells.push(match a.at_sigma(sigma) {
@@ -250,6 +292,21 @@ fn fmt_timing(v: &[f64]) -> String {
     }
 }
 
+/// `4,610`, or `4,547–4,868` when seeds differ (plants of several sizes).
+fn count_range(mut v: Vec<usize>) -> String {
+    v.sort_unstable();
+    v.dedup();
+    match v.as_slice() {
+        [p] => fmt_thousands(*p as f64),
+        [lo, .., hi] => format!(
+            "{}–{}",
+            fmt_thousands(*lo as f64),
+            fmt_thousands(*hi as f64)
+        ),
+        [] => "–".into(),
+    }
+}
+
 /// The efficiency table (paper Fig. 5 in numbers).
 pub(super) fn efficiency(
     study: &Study,
@@ -260,15 +317,21 @@ pub(super) fn efficiency(
     s.push_str("### Efficiency — parameters, training cost (paper Fig. 5)\n\n");
     s.push_str(&protocol_line(study, plant));
     s.push_str(
-        "*Wall-clock times come from each cell's timing.json (this machine; cells may share \
-         cores when the matrix runs with --jobs > 1); training steps vary with episode length, \
+        "*Trained parameters: the policy's (what acts), the baseline's (a learned value critic \
+         V(s) for `baseline = \"value\"`, named `+critic`; 0 for the batch-mean baseline, which \
+         trains nothing) and their total — everything the run's optimisers update. The paper \
+         counts the policy only. Wall-clock times come from each cell's timing.json (this \
+         machine; cells may share cores when the matrix runs with --jobs > 1) and include the \
+         environment, the sampling and any critic; training steps vary with episode length, \
          so an agent that balances longer takes more steps.*\n\n",
     );
     let refs = paper_agents(paper, plant);
     let mut cols: Vec<String> = [
         "Agent",
         "Architecture",
-        "Trainable parameters",
+        "Trained parameters: policy",
+        "baseline/critic",
+        "total",
         "Training episodes",
         "Training time, s (mean ± std)",
         "Training env steps (mean ± std)",
@@ -284,18 +347,9 @@ pub(super) fn efficiency(
     }
     s.push_str(&header(&cols, 2));
     for (se, r) in plant.series.iter().zip(&refs) {
-        let mut params: Vec<usize> = se.cells.iter().map(|c| c.num_params).collect();
-        params.sort_unstable();
-        params.dedup();
-        let params = match params.as_slice() {
-            [p] => fmt_thousands(*p as f64),
-            [lo, .., hi] => format!(
-                "{}–{}",
-                fmt_thousands(*lo as f64),
-                fmt_thousands(*hi as f64)
-            ),
-            [] => "–".into(),
-        };
+        let params = count_range(se.cells.iter().map(|c| c.num_params).collect());
+        let baseline = count_range(se.cells.iter().map(|c| c.baseline_params).collect());
+        let total = count_range(se.cells.iter().map(|c| c.total_params()).collect());
         let mut eps: Vec<usize> = se.cells.iter().map(|c| c.train_episodes).collect();
         eps.sort_unstable();
         eps.dedup();
@@ -305,6 +359,8 @@ pub(super) fn efficiency(
             format!("`{}`", se.label),
             se.arch.clone(),
             params,
+            baseline,
+            total,
             eps.join(", "),
             fmt_timing(&timing_values(se, |t| Some(t.train_seconds))),
             format!(

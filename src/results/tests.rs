@@ -30,6 +30,7 @@ fn summary_row() -> SummaryRow {
         },
         train: TrainTotals {
             num_params: 4610,
+            baseline_params: 4545,
             train_episodes: 400,
             train_env_steps: 164218,
             train_last100_mean: 479.3,
@@ -48,7 +49,7 @@ fn check_columns<R: CsvRow>(sample: &str) {
 fn columns_are_the_serde_field_names() {
     check_columns::<RewardLogRow>("0,1.0,1,0.0,0.0,0.0,1");
     check_columns::<EvalRow>("0.0,1,true,1.0,0.0,1.0,1.0,p2=0.01");
-    check_columns::<EvalEpisodeRow>("0.0,0,1.0,1,");
+    check_columns::<EvalEpisodeRow>("0.0,false,0,1.0,1,");
     let row = summary_row();
     let parts = [
         serde_header(&row.cell),
@@ -60,7 +61,7 @@ fn columns_are_the_serde_field_names() {
 
 #[test]
 fn floats_are_written_as_shortest_repr_and_round_trip() {
-    let line = "cartpole__mlp-64__s0__n0,cartpole,mlp-64,0,0.0,0.02,500,false,460.456,99.65231589882885,0.81,460.456,,4610,400,164218,479.3";
+    let line = "cartpole__mlp-64__s0__n0,cartpole,mlp-64,0,0.0,0.02,500,false,460.456,99.65231589882885,0.81,460.456,,4610,4545,400,164218,479.3";
     let text = format!("{}\n{line}\n", SUMMARY_COLUMNS.join(","));
     assert_eq!(csv_text(&[summary_row()]), text);
     let back: Vec<SummaryRow> = parse_csv(&text, "summary.csv").unwrap();
@@ -68,6 +69,7 @@ fn floats_are_written_as_shortest_repr_and_round_trip() {
     // Where the csv crate's own float format would differ.
     let row = EvalEpisodeRow {
         sigma: 1e15,
+        greedy: false,
         episode: 3,
         ret: f64::NAN,
         length: 2,
@@ -75,25 +77,35 @@ fn floats_are_written_as_shortest_repr_and_round_trip() {
     };
     assert_eq!(
         csv_text(&[row]),
-        "sigma,episode,return,length,gate_noise\n1000000000000000.0,3,NaN,2,\n"
+        "sigma,greedy,episode,return,length,gate_noise\n1000000000000000.0,false,3,NaN,2,\n"
     );
 }
 
-/// Files written before the `gate_noise` column still read: the column
-/// is optional and defaults to empty; any other missing column is an error.
+/// Files written before a column was added still read: summary.csv
+/// without `gate_noise` or `baseline_params` (committed results),
+/// eval_episodes.csv without `greedy` or `gate_noise`, reward_log.csv
+/// without `env_steps`; any other missing column is an error.
 #[test]
-fn files_without_the_gate_noise_column_still_read() {
+fn older_files_without_the_newer_columns_still_read() {
     let old: Vec<&str> = SUMMARY_COLUMNS
         .iter()
         .copied()
-        .filter(|c| *c != "gate_noise")
+        .filter(|c| *c != "gate_noise" && *c != "baseline_params")
         .collect();
     let line = "cartpole__mlp-64__s0__n0,cartpole,mlp-64,0,0.0,0.02,500,false,460.456,99.65231589882885,0.81,460.456,4610,400,164218,479.3";
     let rows: Vec<SummaryRow> = parse_csv(&format!("{}\n{line}\n", old.join(",")), "old").unwrap();
-    assert_eq!(rows, vec![summary_row()]);
+    let mut want = summary_row();
+    want.train.baseline_params = 0;
+    assert_eq!(rows, vec![want]);
     let eps: Vec<EvalEpisodeRow> =
         parse_csv("sigma,episode,return,length\n0.1,0,12.0,12\n", "old").unwrap();
     assert_eq!(eps[0].gate_noise, "");
+    assert!(!eps[0].greedy);
+    let log: Vec<RewardLogProgress> = parse_csv("return\n9.0\n", "r.csv").unwrap();
+    assert_eq!(log[0].env_steps, None);
+    let log: Vec<RewardLogProgress> =
+        parse_csv("episode,return,env_steps\n0,9.0,9\n", "r.csv").unwrap();
+    assert_eq!(log[0].env_steps, Some(9));
     let e = parse_csv::<EvalRow>("sigma,episodes\n0.1,3\n", "old").unwrap_err();
     assert!(format!("{e:#}").contains("greedy"), "{e:#}");
 }

@@ -75,12 +75,75 @@ pub struct RunConfig {
     pub noise: NoiseConfig,
     /// Where the plant came from.
     pub plant_source: String,
-    /// Trainable parameter count.
+    /// Trained parameters of the policy (what acts; for a VQC, its angles,
+    /// input scales and output weights).
     pub num_params: usize,
+    /// Trained parameters of the baseline/critic (the value MLP of
+    /// `baseline = "value"`; 0 for `none` and `mean`). 0 in files written
+    /// before it was recorded.
+    #[serde(default)]
+    pub baseline_params: usize,
+    /// Every trained parameter of the run: policy + baseline.
+    #[serde(default)]
+    pub total_params: usize,
+    /// VQC only: the parameters that enter the circuit's gates (angles and
+    /// input scales, not the classical output weights) — what a
+    /// parameter-shift gradient shifts, two circuit executions each.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub circuit_params: Option<usize>,
     /// Where each `train` value came from (a [`super::resolve::Layer`] label or `default`).
     /// Absent in files written before provenance was recorded.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub sources: BTreeMap<String, String>,
+}
+
+/// The parameter counts of a run, as `config.json` records them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ParamCounts {
+    /// The policy's trained parameters.
+    pub policy: usize,
+    /// The baseline's (critic's) trained parameters.
+    pub baseline: usize,
+    /// VQC only: the parameters inside the circuit's gates.
+    pub circuit: Option<usize>,
+}
+
+impl ParamCounts {
+    /// The counts of `policy` trained beside a baseline of `baseline` parameters.
+    pub fn of(policy: &dyn crate::policy::Policy, baseline: usize) -> ParamCounts {
+        let circuit = (policy.kind() == "quantum").then(|| {
+            policy
+                .layout()
+                .iter()
+                .filter(|t| t.name != "output_weight")
+                .map(|t| t.shape.iter().product::<usize>())
+                .sum()
+        });
+        ParamCounts {
+            policy: policy.num_params(),
+            baseline,
+            circuit,
+        }
+    }
+
+    /// Policy + baseline.
+    pub fn total(&self) -> usize {
+        self.policy + self.baseline
+    }
+}
+
+impl RunConfig {
+    /// Sets the parameter fields (`num_params`, `baseline_params`,
+    /// `total_params`, `circuit_params`) from `p`.
+    pub fn with_params(self, p: ParamCounts) -> RunConfig {
+        RunConfig {
+            num_params: p.policy,
+            baseline_params: p.baseline,
+            total_params: p.total(),
+            circuit_params: p.circuit,
+            ..self
+        }
+    }
 }
 
 /// Writes config.json, reward_log.csv, timing.json and the policy into `dir`.

@@ -24,7 +24,7 @@ pub mod files;
 pub mod resolve;
 
 pub use config::{AgentKind, Baseline, ConfigError, TrainConfig, build_policy};
-pub use files::{RunConfig, reward_log_csv, run_dir, save_run};
+pub use files::{ParamCounts, RunConfig, reward_log_csv, run_dir, save_run};
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -81,6 +81,24 @@ pub struct TrainOutcome {
     pub seconds: f64,
     /// Total environment steps.
     pub env_steps: usize,
+    /// Trained parameters of the baseline (the value MLP of `baseline = "value"`;
+    /// 0 for `none` and `mean`, which train nothing).
+    pub baseline_params: usize,
+}
+
+/// Width of the value baseline's hidden layers (a d-64-64-1 MLP).
+pub const VALUE_HIDDEN: usize = 64;
+
+/// Trained parameters of the baseline `cfg` asks for on a plant with `obs_dim`
+/// observations: the d-64-64-1 value MLP of `value`, nothing for `none`/`mean`.
+pub fn baseline_params(baseline: Baseline, obs_dim: usize) -> usize {
+    match baseline {
+        Baseline::Value => {
+            let (d, h) = (obs_dim, VALUE_HIDDEN);
+            d * h + h + h * h + h + h + 1
+        }
+        Baseline::None | Baseline::Mean => 0,
+    }
 }
 
 /// What a training run shows the outside: progress bars, recordings.
@@ -191,7 +209,7 @@ pub fn train(
     let mut init_rng = rng::stream(cfg.seed, "policy-init");
     let mut policy = build_policy(cfg, &spec, &mut init_rng)?;
     let mut value = (cfg.baseline == Baseline::Value).then(|| {
-        let net = Mlp::new(spec.obs_dim(), 64, 1, &mut init_rng);
+        let net = Mlp::new(spec.obs_dim(), VALUE_HIDDEN, 1, &mut init_rng);
         let adam = Adam::new(net.num_params());
         ValueBaseline {
             net,
@@ -267,11 +285,17 @@ pub fn train(
         }
         e += n;
     }
+    let baseline_params = value.as_ref().map_or(0, |v| v.net.num_params());
+    debug_assert_eq!(
+        baseline_params,
+        self::baseline_params(cfg.baseline, spec.obs_dim())
+    );
     Ok(TrainOutcome {
         policy,
         log,
         seconds: start.elapsed().as_secs_f64(),
         env_steps,
+        baseline_params,
     })
 }
 

@@ -1,5 +1,8 @@
-//! Fig. 5: trainable parameters (log scale) and training time, as bars,
-//! ours beside the paper's where the paper reports the agent.
+//! Fig. 5: model size and training cost, ours beside the paper's where the
+//! paper reports the agent — four panels: trained parameters (policy, and
+//! the critic on top of it), training time (with the paper's 38.7 s / 51.4 s
+//! bars), cost per 1,000 environment steps, and, for VQCs, circuit executions
+//! under adjoint and under parameter shift with the hardware estimate.
 
 use plotters::coord::Shift;
 use plotters::coord::ranged1d::ValueFormatter;
@@ -13,23 +16,23 @@ use super::style::{
     plant_title,
 };
 use crate::report::format::sig_decimals;
+use crate::report::work::{circuit_work, fmt_count, fmt_duration, hardware_seconds, updates};
 use crate::report::{paper_agents, stats};
 
-/// Fig. 5: parameter count (log scale) and training time bars, ours
-/// beside the paper's where the paper reports the agent.
+/// Fig. 5: four bar panels (see the module doc).
 pub(super) fn draw<DB: DrawingBackend>(
     ctx: &Ctx,
     root: &DrawingArea<DB, Shift>,
 ) -> anyhow::Result<()> {
     let (main, legend) = root.split_horizontally(SIZE.0 - LEGEND_W);
     let main = main
-        .margin(12, 0, 0, 0)
+        .margin(8, 0, 0, 0)
         .titled(
             &format!("{}: model size and training cost", plant_title(ctx.plant)),
-            (FONT, 28),
+            (FONT, 26),
         )
         .map_err(pe)?;
-    let panels = main.split_evenly((1, 2));
+    let panels = main.split_evenly((2, 2));
     let series = &ctx.plant.series;
     let refs = paper_agents(ctx.paper, ctx.plant);
     let with_paper = refs.iter().any(|r| r.is_some());
@@ -38,11 +41,39 @@ pub(super) fn draw<DB: DrawingBackend>(
 
     let mut params = Vec::new();
     let mut times = Vec::new();
+    let mut per_1k = Vec::new();
+    let mut circuits = Vec::new();
     for (i, (se, r)) in series.iter().zip(&refs).enumerate() {
         let x = i as f64 - if r.is_some() { shift } else { 0.0 };
-        let p: Vec<f64> = se.cells.iter().map(|c| c.num_params as f64).collect();
-        let p = stats::mean(&p);
-        params.push(Bar::ours(x, w, p, None, color(i), fmt_thousands(p)));
+        let mean_of = |f: &dyn Fn(&crate::report::Cell) -> f64| {
+            stats::mean(&se.cells.iter().map(f).collect::<Vec<_>>())
+        };
+        let policy = mean_of(&|c| c.num_params as f64);
+        let total = mean_of(&|c| c.total_params() as f64);
+        if total > policy {
+            // The critic's share, lighter, above the policy's.
+            params.push(Bar::light(
+                x,
+                w,
+                total,
+                color(i),
+                format!(
+                    "{} + {}",
+                    fmt_thousands(policy),
+                    fmt_thousands(total - policy)
+                ),
+            ));
+            params.push(Bar::ours(x, w, policy, None, color(i), String::new()));
+        } else {
+            params.push(Bar::ours(
+                x,
+                w,
+                policy,
+                None,
+                color(i),
+                fmt_thousands(policy),
+            ));
+        }
         let t: Vec<f64> = se
             .cells
             .iter()
@@ -53,17 +84,63 @@ pub(super) fn draw<DB: DrawingBackend>(
             let (m, sd) = (stats::mean(&t), stats::sample_std(&t).unwrap_or(0.0));
             times.push(Bar::ours(x, w, m, Some(sd), color(i), fmt_seconds(m)));
         }
+        let k: Vec<f64> = se
+            .cells
+            .iter()
+            .filter_map(|c| c.timing.as_ref())
+            .map(|t| t.us_per_step)
+            .collect();
+        if !k.is_empty() {
+            // µs per step = ms per 1,000 steps.
+            let (m, sd) = (stats::mean(&k), stats::sample_std(&k).unwrap_or(0.0));
+            per_1k.push(Bar::ours(
+                i as f64,
+                0.6,
+                m,
+                Some(sd),
+                color(i),
+                format!("{m:.*} ms", sig_decimals(m)),
+            ));
+        }
+        if !se.cells.is_empty() && se.cells.iter().all(|c| c.circuit_params.is_some()) {
+            let works: Vec<_> = se
+                .cells
+                .iter()
+                .map(|c| {
+                    let w = circuit_work(c.train_env_steps, c.circuit_params.unwrap_or(0));
+                    (w, hardware_seconds(&w, c.train_env_steps, updates(c)))
+                })
+                .collect();
+            let adj = stats::mean(&works.iter().map(|w| w.0.adjoint).collect::<Vec<_>>());
+            let sh = stats::mean(&works.iter().map(|w| w.0.shift).collect::<Vec<_>>());
+            let hw = stats::mean(&works.iter().map(|w| w.1).collect::<Vec<_>>());
+            circuits.push(Bar::ours(
+                i as f64 - 0.2,
+                0.36,
+                adj,
+                None,
+                color(i),
+                fmt_count(adj),
+            ));
+            circuits.push(Bar::light(
+                i as f64 + 0.2,
+                0.36,
+                sh,
+                color(i),
+                format!("{} (≈ {})", fmt_count(sh), fmt_duration(hw)),
+            ));
+        }
         if let Some(a) = r {
             let x = i as f64 + shift;
             let approx = if a.params_approximate { "≈" } else { "" };
-            params.push(Bar::paper(
+            params.push(Bar::light(
                 x,
                 w,
                 a.params,
                 color(i),
                 format!("{approx}{}", fmt_thousands(a.params)),
             ));
-            times.push(Bar::paper(
+            times.push(Bar::light(
                 x,
                 w,
                 a.train_seconds,
@@ -74,8 +151,8 @@ pub(super) fn draw<DB: DrawingBackend>(
     }
     bar_panel(
         &panels[0],
-        "trainable parameters",
-        "parameters (count, log scale)",
+        "trained parameters (policy + critic)",
+        "count (log)",
         &labels,
         &params,
         true,
@@ -92,14 +169,26 @@ pub(super) fn draw<DB: DrawingBackend>(
     bar_panel(
         &panels[1],
         "wall-clock training time",
-        if log_time {
-            "training time (s, log scale)"
-        } else {
-            "training time (s)"
-        },
+        if log_time { "seconds (log)" } else { "seconds" },
         &labels,
         &times,
         log_time,
+    )?;
+    bar_panel(
+        &panels[2],
+        "training cost per 1,000 env steps",
+        "ms",
+        &labels,
+        &per_1k,
+        false,
+    )?;
+    bar_panel(
+        &panels[3],
+        "VQC circuit executions in training",
+        "executions (log)",
+        &labels,
+        &circuits,
+        true,
     )?;
 
     let mut keys = vec![Key::Heading("agent".into())];
@@ -111,9 +200,17 @@ pub(super) fn draw<DB: DrawingBackend>(
         ));
     }
     keys.push(Key::Heading("bars".into()));
-    keys.push(Key::Bar(GREY, 1.0, "ours (time: mean ± 1 std)".into()));
+    keys.push(Key::Bar(GREY, 1.0, "ours (mean ± 1 std)".into()));
     if with_paper {
-        keys.push(Key::Bar(GREY, 0.3, "paper (published)".into()));
+        keys.push(Key::Bar(GREY, 0.3, "light: the paper's (published)".into()));
+    }
+    keys.push(Key::Bar(GREY, 0.3, "light above solid: critic".into()));
+    if !circuits.is_empty() {
+        keys.push(Key::Heading("circuit panel".into()));
+        keys.push(Key::Bar(GREY, 1.0, "adjoint (simulator)".into()));
+        keys.push(Key::Bar(GREY, 0.3, "parameter shift".into()));
+        keys.push(Key::Heading("(≈ hardware estimate,".into()));
+        keys.push(Key::Heading(" see summary.md)".into()));
     }
     if series
         .iter()
@@ -131,7 +228,8 @@ struct Bar {
     value: f64,
     std: Option<f64>,
     color: RGBColor,
-    /// Ours: solid. The paper's: light fill with an outline.
+    /// Ours: solid. Light fill with an outline: the paper's, a critic's
+    /// share, or the parameter-shift count.
     paper: bool,
     text: String,
 }
@@ -155,7 +253,7 @@ impl Bar {
             text,
         }
     }
-    fn paper(x: f64, width: f64, value: f64, color: RGBColor, text: String) -> Bar {
+    fn light(x: f64, width: f64, value: f64, color: RGBColor, text: String) -> Bar {
         Bar {
             x,
             width,
@@ -255,8 +353,8 @@ where
         .x_label_formatter(x_fmt)
         .y_desc(y_desc)
         .y_label_formatter(y_fmt)
-        .axis_desc_style((FONT, 22))
-        .label_style((FONT, 18))
+        .axis_desc_style((FONT, 17))
+        .label_style((FONT, 13))
         .light_line_style(TRANSPARENT)
         .bold_line_style(RGBColor(215, 215, 215))
         .draw()
@@ -310,15 +408,15 @@ fn bar_builder<'a, 'b, DB: DrawingBackend>(
     caption: &'b str,
 ) -> ChartBuilder<'a, 'b, DB> {
     let mut b = ChartBuilder::on(area);
-    b.caption(caption, (FONT, 24))
-        .margin(18)
-        .x_label_area_size(56)
-        .y_label_area_size(92);
+    b.caption(caption, (FONT, 20))
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(80);
     b
 }
 
 fn value_style() -> TextStyle<'static> {
-    TextStyle::from((FONT, 16).into_font()).pos(Pos::new(HPos::Center, VPos::Bottom))
+    TextStyle::from((FONT, 13).into_font()).pos(Pos::new(HPos::Center, VPos::Bottom))
 }
 
 fn bar_shapes(x0: f64, x1: f64, y0: f64, y1: f64, b: &Bar) -> Vec<Rectangle<(f64, f64)>> {

@@ -5,8 +5,9 @@
 //! | `learning_curves`  | Fig. 2 | raw per-episode training return (thin) and MA(10) (bold), mean across seeds, ±1 std band |
 //! | `last100`          | Fig. 3 | the last 100 training episodes, MA(10), ±1 std band          |
 //! | `noise_robustness` | Fig. 4 | evaluation return vs σ, error bars ±1 std across seeds       |
-//! | `efficiency`       | Fig. 5 | bars: trainable parameters (log scale) and training time     |
-//! | `hardware_noise`   | –      | VQC return vs hardware-noise level, beside the classical return vs σ (matrices with `eval_gate_noise`) |
+//! | `efficiency`       | Fig. 5 | bars: trained parameters (policy + critic), training time, ms per 1,000 env steps, VQC circuit executions (adjoint, parameter shift) |
+//! | `profile`          | —      | performance profile: fraction of evaluation episodes with return ≥ τ |
+//! | `hardware_noise`   | —      | VQC return vs hardware-noise level, beside the classical return vs σ (matrices with `eval_gate_noise`) |
 //!
 //! With several plants every stem gets a `_<plant>` suffix. Text is drawn with
 //! DejaVu Sans embedded in the binary (`assets/fonts/`), so PNGs render the
@@ -21,6 +22,7 @@ mod efficiency;
 mod hardware;
 mod learning_curves;
 mod noise_robustness;
+mod profile;
 mod style;
 
 use std::path::{Path, PathBuf};
@@ -33,7 +35,7 @@ use super::{PaperReference, PlantResults, Study};
 use learning_curves::Curve;
 use style::{SIZE, pe};
 
-/// File stems (no extension) of one plant's four figures.
+/// File stems (no extension) of one plant's five figures.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct PlotStems {
     /// Fig. 2.
@@ -44,6 +46,8 @@ pub struct PlotStems {
     pub noise_robustness: String,
     /// Fig. 5.
     pub efficiency: String,
+    /// The performance profile.
+    pub profile: String,
 }
 
 /// The stems of every plant's figures: `learning_curves`, … for a one-plant
@@ -64,6 +68,7 @@ pub fn plot_file_stems(study: &Study) -> Vec<PlotStems> {
                 last100: format!("last100{suffix}"),
                 noise_robustness: format!("noise_robustness{suffix}"),
                 efficiency: format!("efficiency{suffix}"),
+                profile: format!("profile{suffix}"),
             }
         })
         .collect()
@@ -86,7 +91,7 @@ fn file_safe(name: &str) -> String {
         .collect()
 }
 
-/// Writes one plant's four figures (PNG and SVG) into `out`; returns the paths.
+/// Writes one plant's five figures (PNG and SVG) into `out`; returns the paths.
 pub fn write_plots(
     study: &Study,
     plant: &PlantResults,
@@ -117,6 +122,7 @@ pub fn write_plots(
         &stems.noise_robustness,
     )?);
     files.extend(render(&ctx, Figure::Efficiency, out, &stems.efficiency)?);
+    files.extend(render(&ctx, Figure::Profile, out, &stems.profile)?);
     Ok(files)
 }
 
@@ -126,6 +132,7 @@ enum Figure {
     Last100,
     NoiseRobustness,
     Efficiency,
+    Profile,
 }
 
 /// What every figure of one plant draws from.
@@ -148,6 +155,7 @@ impl Ctx<'_> {
             Figure::Last100 => learning_curves::draw(self, root, true),
             Figure::NoiseRobustness => noise_robustness::draw(self, root),
             Figure::Efficiency => efficiency::draw(self, root),
+            Figure::Profile => profile::draw(self, root),
         }
     }
 }
