@@ -252,6 +252,7 @@ plants = ["cartpole"]
 seeds = [0]
 eval_noise = [0.0, 0.1]
 eval_episodes = 3
+also_greedy = true
 eval_gate_noise = ["noiseless", {p2 = 0.05}, {name = "bad readout", readout = 0.2}]
 
 [[agents]]
@@ -280,23 +281,36 @@ episodes = 2
         .skip(1)
         .map(|l| l.split(',').map(str::to_string).collect())
         .collect();
+    let greedy = header.iter().position(|h| *h == "greedy").unwrap();
     let labels = |agent: &str| -> Vec<String> {
         rows.iter()
             .filter(|r| r[2] == agent)
-            .map(|r| r[col].clone())
+            .map(|r| format!("{}/{}", r[col], r[greedy]))
             .collect()
     };
-    assert_eq!(labels("mlp"), ["", ""], "classical agents: once per σ");
+    assert_eq!(
+        labels("mlp"),
+        ["/false", "/false", "/true", "/true"],
+        "classical agents: once per σ and action mode"
+    );
     assert_eq!(
         labels("vqc"),
-        ["noiseless", "noiseless", "p2=0.05", "bad readout"],
-        "VQC: every σ noiseless, then each level at the first σ"
+        [
+            "noiseless/false",
+            "noiseless/false",
+            "noiseless/true",
+            "noiseless/true",
+            "p2=0.05/false",
+            "bad readout/false"
+        ],
+        "VQC: every σ in both modes noiseless, then each level at the first σ, sampled"
     );
     let o = cpsbench(&["report", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
     let md = std::fs::read_to_string(out.join("report/summary.md")).unwrap();
     assert!(md.contains("## Quantum hardware noise"), "{md}");
     assert!(md.contains("| bad readout |"), "{md}");
+    assert!(md.contains("- `vqc` seed 0: "), "per-seed thresholds: {md}");
     assert!(out.join("report/hardware_noise.png").exists());
 
     // Bad levels name the entry and the field.

@@ -78,13 +78,21 @@ pub fn text_summary(m: &Matrix, out: &Path) -> anyhow::Result<String> {
             if m.greedy { "greedy" } else { "sampled" },
             m.eval_episodes
         );
-        let _ = write!(s, "  {:<18}", "agent");
+        // The agent column fits the longest name, so columns line up.
+        let w = m
+            .agent_order
+            .iter()
+            .map(|a| a.chars().count())
+            .max()
+            .unwrap_or(0)
+            .max(18);
+        let _ = write!(s, "  {:<w$}", "agent");
         for sg in &m.eval_noise {
             let _ = write!(s, " {:>16}", format!("σ={sg}"));
         }
         s.push('\n');
         for a in &m.agent_order {
-            let _ = write!(s, "  {a:<18}");
+            let _ = write!(s, "  {a:<w$}");
             for sg in &m.eval_noise {
                 match by.get(&(pname.clone(), a.clone(), fmt_f64(*sg))) {
                     Some(v) => {

@@ -52,6 +52,9 @@ pub struct HardwarePlant {
     pub sigma: f64,
     /// Per VQC agent: its statistic at each level (None where it has no rows).
     pub vqc: Vec<(String, Vec<Option<SeedStat>>)>,
+    /// Per VQC agent (same order as `vqc`): per training seed, its mean
+    /// return at each level (None where it has no row).
+    pub per_seed: Vec<Vec<(u64, Vec<Option<f64>>)>>,
     /// Per other agent: (σ, statistic) at each σ, from the main rows.
     pub classical: Vec<(String, Vec<(f64, SeedStat)>)>,
     /// Mean return of a uniformly random policy over M episodes on the plant.
@@ -77,6 +80,7 @@ pub fn hardware_plants(study: &Study) -> anyhow::Result<Vec<HardwarePlant>> {
             .map(|r| r.eval.sigma)
             .fold(f64::INFINITY, f64::min);
         let mut vqc = Vec::new();
+        let mut per_seed = Vec::new();
         for agent in &m.agent_order {
             let mut per_level = Vec::new();
             for l in &levels {
@@ -93,6 +97,29 @@ pub fn hardware_plants(study: &Study) -> anyhow::Result<Vec<HardwarePlant>> {
             }
             if per_level.iter().any(Option::is_some) {
                 vqc.push((agent.clone(), per_level));
+                let mut seeds: Vec<u64> = rows
+                    .iter()
+                    .filter(|r| r.cell.agent == *agent)
+                    .map(|r| r.cell.seed)
+                    .collect();
+                seeds.sort_unstable();
+                seeds.dedup();
+                let at = |seed: u64, l: &str| {
+                    rows.iter()
+                        .find(|r| {
+                            r.cell.agent == *agent
+                                && r.cell.seed == seed
+                                && r.eval.gate_noise == l
+                                && (r.eval.sigma - sigma).abs() < 1e-9
+                        })
+                        .map(|r| r.eval.mean_return)
+                };
+                per_seed.push(
+                    seeds
+                        .iter()
+                        .map(|&sd| (sd, levels.iter().map(|l| at(sd, l)).collect()))
+                        .collect(),
+                );
             }
         }
         let mut classical = Vec::new();
@@ -127,6 +154,7 @@ pub fn hardware_plants(study: &Study) -> anyhow::Result<Vec<HardwarePlant>> {
             levels: levels.clone(),
             sigma,
             vqc,
+            per_seed,
             classical,
             random,
         });
@@ -156,6 +184,53 @@ fn random_policy_return(
         total += run_episode(&mut env, &mut actor, Start::Seed(s), &mut NoObserver)?.ret;
     }
     Ok(total / episodes.max(1) as f64)
+}
+
+/// Per seed of every VQC agent: its return at the first level, and the levels
+/// at which it is below 475 and below the random policy. A seed mean hides
+/// what a single trained policy does: one that solves the task noiselessly can
+/// be read off here, level by level.
+fn per_seed_thresholds(p: &HardwarePlant) -> String {
+    let mut s = String::new();
+    let Some(first) = p.levels.first() else {
+        return s;
+    };
+    let _ = writeln!(
+        s,
+        "\nPer training seed (return at `{first}`; the levels at which that seed's policy is below 475 / below random):\n"
+    );
+    for ((a, _), seeds) in p.vqc.iter().zip(&p.per_seed) {
+        for (seed, v) in seeds {
+            let list = |t: f64| {
+                let l: Vec<String> = p
+                    .levels
+                    .iter()
+                    .zip(v)
+                    .filter(|(_, r)| r.is_some_and(|r| r < t))
+                    .map(|(l, _)| format!("`{l}`"))
+                    .collect();
+                if l.is_empty() {
+                    "none".to_string()
+                } else if l.len() == p.levels.len() {
+                    "all".to_string()
+                } else {
+                    l.join(", ")
+                }
+            };
+            let base = v
+                .first()
+                .copied()
+                .flatten()
+                .map_or_else(|| "–".to_string(), |r| format!("{r:.1}"));
+            let _ = writeln!(
+                s,
+                "- `{a}` seed {seed}: {base}; below 475: {}; below random: {}.",
+                list(SOLVED),
+                list(p.random)
+            );
+        }
+    }
+    s
 }
 
 /// The `summary.md` section: one table per plant, levels × VQC agents, with
@@ -233,6 +308,7 @@ pub fn section(plants: &[HardwarePlant], figure_stems: &BTreeMap<String, String>
                 below(p.random)
             );
         }
+        s.push_str(&per_seed_thresholds(p));
         if !p.classical.is_empty() {
             s.push_str("\nBeside it, the classical agents against observation noise σ:\n\n");
             let sig: Vec<f64> = p.classical[0].1.iter().map(|(x, _)| *x).collect();

@@ -53,7 +53,7 @@ fn noisy_policy_gradient_matches_finite_differences() {
         v.backward(&obs, &dlogits, &mut g);
         let h = 1e-6;
         let mut worst = 0.0f64;
-        for i in 0..v.num_params() {
+        for (i, gi) in g.iter().enumerate() {
             let f = |v: &mut Vqc, x: f64| {
                 v.params_mut()[i] = x;
                 let mut l = [0.0; 2];
@@ -63,7 +63,7 @@ fn noisy_policy_gradient_matches_finite_differences() {
             let x0 = v.params()[i];
             let fd = (f(&mut v, x0 + h) - f(&mut v, x0 - h)) / (2.0 * h);
             f(&mut v, x0);
-            worst = worst.max((fd - g[i]).abs());
+            worst = worst.max((fd - gi).abs());
         }
         assert!(worst < 1e-8, "{grad:?}: worst |grad − FD| = {worst:e}");
     }
