@@ -38,7 +38,7 @@ pub(super) fn draw<DB: DrawingBackend>(
             (FONT, 26),
         )
         .margin(18)
-        .x_label_area_size(150)
+        .x_label_area_size(130)
         .y_label_area_size(92)
         .build_cartesian_2d(-0.5..(n as f64 - 0.5), ylo..yhi)
         .map_err(pe)?;
@@ -48,7 +48,12 @@ pub(super) fn draw<DB: DrawingBackend>(
         .x_label_formatter(&|x| {
             let i = x.round();
             if (x - i).abs() < 1e-6 && i >= 0.0 {
-                levels.get(i as usize).cloned().unwrap_or_default()
+                // plotters centres a rotated label on its tick whatever its
+                // anchor; blank padding as long as the name puts the name
+                // itself below the axis.
+                levels.get(i as usize).map_or_else(String::new, |l| {
+                    format!("{}{l}", " ".repeat(l.chars().count() * 3 / 2 + 1))
+                })
             } else {
                 String::new()
             }
@@ -64,12 +69,19 @@ pub(super) fn draw<DB: DrawingBackend>(
         .draw()
         .map_err(pe)?;
     reference_lines(&mut chart, -0.5, n as f64 - 0.5, p.random)?;
+    let k = p.vqc.len();
     for (i, (agent, v)) in p.vqc.iter().enumerate() {
         let col = color(i);
+        // Agents side by side within each level's slot, so their bars do not hide each other.
+        let dx = if k > 1 {
+            0.5 * (i as f64 / (k - 1) as f64 - 0.5)
+        } else {
+            0.0
+        };
         let pts: Vec<(f64, f64, f64)> = v
             .iter()
             .enumerate()
-            .filter_map(|(x, st)| st.map(|st| (x as f64, st.mean, st.std)))
+            .filter_map(|(x, st)| st.map(|st| (x as f64 + dx, st.mean, st.std)))
             .collect();
         // Levels are categories (a p2 sweep, a readout sweep, devices), so
         // points are not joined by lines.

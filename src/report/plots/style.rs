@@ -183,6 +183,8 @@ pub(super) fn line_chart<'a, DB: DrawingBackend>(
     (x_desc, y_desc): (&str, &str),
     x_decimals: usize,
 ) -> anyhow::Result<LineChart<'a, DB>> {
+    // At most one x label per ~90 px, so a narrow panel's labels do not collide.
+    let x_labels = (area.dim_in_pixel().0 / 90).clamp(2, 10) as usize;
     let mut chart = ChartBuilder::on(area)
         .caption(title, (FONT, 28))
         .margin(18)
@@ -196,6 +198,7 @@ pub(super) fn line_chart<'a, DB: DrawingBackend>(
         .y_desc(y_desc)
         .axis_desc_style((FONT, 22))
         .label_style((FONT, 18))
+        .x_labels(x_labels)
         .x_label_formatter(&|x| format!("{x:.x_decimals$}"))
         .y_label_formatter(&|y| format!("{y:.0}"))
         .light_line_style(TRANSPARENT)
