@@ -31,6 +31,10 @@ Timed, per call (median of repeated calls after one warm-up):
   (``diff_method="backprop"``), which has no Rust counterpart here.
 
 A call slower than 5 s is timed once (its first call, warm-up included).
+At d = 8 the parameter-shift gradient (2 circuits per parameter, 2·96 = 192
+circuits of several seconds each) is not run: its line is the measured
+forward time × 192, marked ``estimate``, a lower bound since it leaves out
+the tape transforms.
 """
 
 from __future__ import annotations
@@ -114,7 +118,10 @@ def main():
         fwd = make(d, "backprop")
         results = {}
         results["forward"] = timed(lambda: fwd(theta, angles), "forward")
-        for method, name in (("backprop", "grad_backprop"), ("parameter-shift", "grad_shift")):
+        methods = [("backprop", "grad_backprop")]
+        if d <= 4:
+            methods.append(("parameter-shift", "grad_shift"))
+        for method, name in methods:
             circuit = make(d, method)
 
             def h(t, a, circuit=circuit):
@@ -124,6 +131,11 @@ def main():
             results[name] = timed(lambda grad=grad: grad(theta, angles), name)
         for name, (t, n) in results.items():
             print(f"{name + f' d{d}_L{L}':<22} {t * 1e3:>13.3f} ms {n:>6}")
+        if d > 4:
+            n_params = theta.size + angles.size
+            t = results["forward"][0] * 2 * n_params
+            print(f"{'grad_shift d' + str(d) + '_L' + str(L):<22} {t * 1e3:>13.3f} ms  estimate "
+                  f"(forward x {2 * n_params} circuits)")
         sys.stdout.flush()
 
 

@@ -231,7 +231,7 @@ impl VecEnv {
             }
             let st = slot
                 .env
-                .step(actions[i] as usize)
+                .advance(actions[i] as usize)
                 .map_err(|source| VecEnvError::Env { index: i, source })?;
             slot.ended = st.terminated || st.truncated;
             Ok(Out {

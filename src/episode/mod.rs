@@ -169,7 +169,7 @@ pub fn run_episode(
     };
     loop {
         let action = actor.act(&obs, ep.length)?;
-        let st = env.step(action)?;
+        let st = env.advance(action)?;
         ep.ret += st.reward;
         ep.length += 1;
         observer.on_step(
@@ -185,7 +185,7 @@ pub fn run_episode(
                 diverged: st.diverged,
             },
         );
-        obs = st.obs;
+        obs.copy_from_slice(env.obs());
         if st.terminated || st.truncated {
             ep.terminated = st.terminated;
             ep.truncated = st.truncated;

@@ -82,6 +82,20 @@ pub struct Step {
     pub diverged: bool,
 }
 
+/// What [`Env::advance`] returns: a [`Step`] without the observation, which
+/// stays in the env ([`Env::obs`]), so a step allocates nothing.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Outcome {
+    /// Reward r_t.
+    pub reward: f64,
+    /// The episode ended by a termination condition (or divergence).
+    pub terminated: bool,
+    /// The episode reached the horizon.
+    pub truncated: bool,
+    /// The state became NaN/infinite; the episode was ended instead of propagating it.
+    pub diverged: bool,
+}
+
 /// Errors from using an [`Env`] out of contract.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum EnvError {
@@ -391,6 +405,20 @@ impl Env {
     /// Order: actuator chain → reward r(x_t, u_t) → dynamics step and process
     /// noise → divergence, termination and truncation → sensor chain.
     pub fn step(&mut self, action: usize) -> Result<Step, EnvError> {
+        let o = self.advance(action)?;
+        Ok(Step {
+            obs: self.obs.clone(),
+            reward: o.reward,
+            terminated: o.terminated,
+            truncated: o.truncated,
+            diverged: o.diverged,
+        })
+    }
+
+    /// [`Env::step`] without copying the observation out: y_{t+1} is
+    /// [`Env::obs`] afterwards. The hot loops (training, evaluation, the
+    /// vector env) use this, so a step allocates nothing.
+    pub fn advance(&mut self, action: usize) -> Result<Outcome, EnvError> {
         match self.status {
             Status::NotReset => return Err(EnvError::NotReset),
             Status::Done => return Err(EnvError::EpisodeOver),
@@ -421,8 +449,7 @@ impl Env {
         if self.scratch.iter().any(|v| !v.is_finite()) {
             // Keep the last finite state and observation; end the episode.
             self.status = Status::Done;
-            return Ok(Step {
-                obs: self.obs.clone(),
+            return Ok(Outcome {
                 reward: 0.0,
                 terminated: true,
                 truncated,
@@ -445,8 +472,7 @@ impl Env {
         if terminated || truncated {
             self.status = Status::Done;
         }
-        Ok(Step {
-            obs: self.obs.clone(),
+        Ok(Outcome {
             reward,
             terminated,
             truncated,

@@ -435,6 +435,16 @@ pub(super) fn describe_agent(cfg: Option<&serde_json::Value>) -> String {
             if b("input_scaling") {
                 parts.push("input scaling".into());
             }
+            // Trained under hardware noise: a device model, or explicit rates.
+            if let Some(d) = c.get("device").and_then(|v| v.as_str()) {
+                parts.push(format!("trained under {d}"));
+            } else if c
+                .get("gate_noise")
+                .and_then(|v| v.as_object())
+                .is_some_and(|o| o.values().any(|x| x.as_f64().is_some_and(|x| x > 0.0)))
+            {
+                parts.push("trained under gate noise".into());
+            }
             parts.join(", ")
         }
         Some("onnx") => match c.get("onnx").and_then(|v| v.as_str()) {
