@@ -41,6 +41,7 @@
 /// change can change every number while the matrix file stays the same.
 pub const BUILD_ID: &str = env!("CPSBENCH_BUILD_ID");
 
+pub mod cost;
 pub mod episode;
 pub mod eval;
 pub mod io;

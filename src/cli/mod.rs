@@ -6,6 +6,7 @@
 //! `--help`; the work itself is done by library functions so tests and other
 //! tools can call them without the binary.
 
+mod bench;
 mod devices;
 mod errors;
 mod eval;
@@ -57,6 +58,8 @@ pub enum Command {
     Report(matrix::ReportArgs),
     /// Regenerate the paper's whole study (assets/matrices/paper.toml) into results/paper/.
     Reproduce(matrix::ReproduceArgs),
+    /// Time each plant's own step and a training run of each agent on it, per environment step.
+    Bench(bench::BenchArgs),
 }
 
 /// Noise and fault flags shared by every command that runs a plant. Unset
@@ -195,6 +198,7 @@ fn run(cli: Cli, given: &[String]) -> i32 {
         Command::Merge(a) => matrix::run_merge(a),
         Command::Report(a) => matrix::run_report(a),
         Command::Reproduce(a) => matrix::run_reproduce(a),
+        Command::Bench(a) => bench::run(a),
     };
     match result {
         Ok(()) => 0,
