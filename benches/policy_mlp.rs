@@ -3,6 +3,12 @@
 //! 32 / 64 / 128 on CartPole's 4 inputs and 2 actions. Goal: MLP-64
 //! forward+backward ≤ 1 µs.
 //!
+//! `mlp_episode_backward/{per_step,episode}/h` is the update's backward over
+//! a 200-step episode from stored activations, per step: T calls of
+//! `backward_cached` against one `backward_cached_steps` (the MLP's
+//! register-blocked episode backward, bit-identical to the loop). The value
+//! critic (k = 1) takes the same path.
+//!
 //! `cargo bench --bench policy_mlp`.
 
 use std::hint::black_box;
@@ -48,6 +54,53 @@ fn bench(c: &mut Criterion) {
                 i = (i + 1) % obs.len();
                 p.logits_cached(black_box(&obs[i]), None, &mut logits, &mut cache);
                 p.backward_cached(&obs[i], &cache, &[0.3, -0.3], &mut grad);
+                black_box(grad[0])
+            })
+        });
+    }
+    g.finish();
+
+    // The update's backward over one episode, reported per step.
+    const T: usize = 200;
+    let mut g = c.benchmark_group("mlp_episode_backward");
+    g.measurement_time(Duration::from_millis(800))
+        .warm_up_time(Duration::from_millis(200))
+        .sample_size(30)
+        .throughput(criterion::Throughput::Elements(T as u64));
+    for h in [32usize, 64, 128] {
+        let mut p = Mlp::new(4, h, 2, &mut rng::stream(0, "bench-init"));
+        let cl = p.cache_len();
+        let flat: Vec<f64> = (0..T).flat_map(|t| obs[t % obs.len()].clone()).collect();
+        let mut cache = vec![0.0; T * cl];
+        let mut logits = [0.0; 2];
+        for t in 0..T {
+            p.logits_cached(
+                &flat[t * 4..(t + 1) * 4],
+                None,
+                &mut logits,
+                &mut cache[t * cl..(t + 1) * cl],
+            );
+        }
+        let dl: Vec<f64> = (0..2 * T)
+            .map(|i| if i % 2 == 0 { 0.3 } else { -0.3 })
+            .collect();
+        let mut grad = vec![0.0; p.num_params()];
+        g.bench_function(BenchmarkId::new("per_step", h), |b| {
+            b.iter(|| {
+                for t in 0..T {
+                    p.backward_cached(
+                        &flat[t * 4..(t + 1) * 4],
+                        &cache[t * cl..(t + 1) * cl],
+                        &dl[2 * t..2 * t + 2],
+                        &mut grad,
+                    );
+                }
+                black_box(grad[0])
+            })
+        });
+        g.bench_function(BenchmarkId::new("episode", h), |b| {
+            b.iter(|| {
+                p.backward_cached_steps(black_box(&flat), &cache, &dl, &mut grad);
                 black_box(grad[0])
             })
         });

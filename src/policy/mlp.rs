@@ -30,7 +30,13 @@ pub struct Mlp {
     h2: Vec<f64>,
     g2: Vec<f64>,
     g1: Vec<f64>,
+    /// Scratch of the episode backward (T × h each), kept between updates.
+    batch_g2: Vec<f64>,
+    batch_g1: Vec<f64>,
 }
+
+#[path = "mlp_batch.rs"]
+mod batch;
 
 impl Mlp {
     /// Parameter count for input `d`, width `h`, outputs `k`.
@@ -68,6 +74,8 @@ impl Mlp {
             h2: vec![0.0; h],
             g2: vec![0.0; h],
             g1: vec![0.0; h],
+            batch_g2: Vec::new(),
+            batch_g1: Vec::new(),
         })
     }
 
@@ -308,6 +316,15 @@ impl Policy for Mlp {
         self.h1.copy_from_slice(&cache[..self.h]);
         self.h2.copy_from_slice(&cache[self.h..2 * self.h]);
         self.backprop(obs, dlogits, grad);
+    }
+    fn backward_cached_steps(
+        &mut self,
+        obs: &[f64],
+        cache: &[f64],
+        dlogits: &[f64],
+        grad: &mut [f64],
+    ) {
+        self.backward_episode(obs, cache, dlogits, grad);
     }
 }
 

@@ -134,6 +134,29 @@ pub trait Policy: Inference {
         self.backward(obs, dlogits, grad);
     }
 
+    /// [`Policy::backward_cached`] over T steps at once: `obs` is T × obs_dim,
+    /// `cache` T × [`Policy::cache_len`], `dlogits` T × num_actions, and the
+    /// per-step gradients are added to `grad` in step order. A policy may
+    /// override it with matrix–matrix products (the MLP does, bit-identically);
+    /// the default is the per-step loop.
+    fn backward_cached_steps(
+        &mut self,
+        obs: &[f64],
+        cache: &[f64],
+        dlogits: &[f64],
+        grad: &mut [f64],
+    ) {
+        let (d, k, c) = (self.obs_dim(), self.num_actions(), self.cache_len());
+        for t in 0..dlogits.len() / k.max(1) {
+            self.backward_cached(
+                &obs[t * d..(t + 1) * d],
+                &cache[t * c..(t + 1) * c],
+                &dlogits[t * k..(t + 1) * k],
+                grad,
+            );
+        }
+    }
+
     /// Number of trainable parameters.
     fn num_params(&self) -> usize {
         self.params().len()

@@ -380,30 +380,35 @@ fn policy_step(
 ) -> (f64, f64) {
     let (d, k, cache_len) = (policy.obs_dim(), policy.num_actions(), policy.cache_len());
     let mut grad = vec![0.0; policy.num_params()];
-    let mut dl = vec![0.0; k];
+    let mut dl_all: Vec<f64> = Vec::new();
     let mut loss = 0.0;
     let inv_n = 1.0 / batch.len() as f64;
     for (c, a_t) in batch.iter().zip(adv) {
         let tr = &c.tr;
+        let steps = tr.actions.len();
+        dl_all.clear();
+        dl_all.resize(steps * k, 0.0);
         for (t, &a) in tr.actions.iter().enumerate() {
-            let s = &tr.obs[t * d..(t + 1) * d];
             // The parameters have not changed since the rollout: reuse its π(·|sₜ).
             let probs = &tr.probs[t * k..(t + 1) * k];
             loss += inv_n
                 * (-a_t[t] * probs[a].max(1e-300).ln() - cfg.entropy * policy::entropy(probs));
             // ∂L/∂logits = −A (onehot − π) − β ∂H/∂logits, scaled by 1/N.
-            policy::dlogprob_dlogits(probs, a, &mut dl);
+            let dl = &mut dl_all[t * k..(t + 1) * k];
+            policy::dlogprob_dlogits(probs, a, dl);
             for x in dl.iter_mut() {
                 *x *= -a_t[t] * inv_n;
             }
-            policy::add_dentropy_dlogits(probs, -cfg.entropy * inv_n, &mut dl);
-            policy.backward_cached(
-                s,
-                &tr.cache[t * cache_len..(t + 1) * cache_len],
-                &dl,
-                &mut grad,
-            );
+            policy::add_dentropy_dlogits(probs, -cfg.entropy * inv_n, dl);
         }
+        // The whole episode's backward at once (matrix-matrix for the MLP,
+        // bit-identical to the per-step loop).
+        policy.backward_cached_steps(
+            &tr.obs[..steps * d],
+            &tr.cache[..steps * cache_len],
+            &dl_all,
+            &mut grad,
+        );
     }
     if cfg.l2 > 0.0 {
         let p = policy.params();
@@ -464,14 +469,22 @@ fn value_step(cfg: &TrainConfig, v: &mut ValueBaseline, batch: &[Collected], ret
     let vc = v.net.cache_len();
     let count: usize = batch.iter().map(|c| c.tr.actions.len()).sum();
     let mut i = 0;
+    let mut dl = Vec::new();
     for (c, g) in batch.iter().zip(returns) {
-        for (t, gt) in g.iter().enumerate() {
-            let s = &c.tr.obs[t * d..(t + 1) * d];
-            let cache = &v.cache[i * vc..(i + 1) * vc];
-            v.net
-                .backward_cached(s, cache, &[2.0 * (v.pred[i] - gt) / count as f64], &mut vg);
-            i += 1;
-        }
+        let steps = g.len();
+        dl.clear();
+        dl.extend(
+            g.iter()
+                .zip(&v.pred[i..i + steps])
+                .map(|(gt, p)| 2.0 * (p - gt) / count as f64),
+        );
+        v.net.backward_cached_steps(
+            &c.tr.obs[..steps * d],
+            &v.cache[i * vc..(i + steps) * vc],
+            &dl,
+            &mut vg,
+        );
+        i += steps;
     }
     let vn = vg.iter().map(|x| x * x).sum::<f64>().sqrt();
     if vn > cfg.clip {
