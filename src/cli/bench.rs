@@ -18,7 +18,9 @@ preset, divided by its environment steps. \"learner\" is the difference: what th
 forward and backward passes, the critic, sampling and the update add per step. Absolute figures
 move with the machine's load; the ratios within one run are what to compare. On plants with
 contacts (ball-beam, mountain-car) a step's cost depends on the state, and random actions visit
-other states than a learning policy, so the learner column is approximate there.
+other states than a learning policy, so the learner column is approximate there. A short run
+measures early training, whose episodes are short, so the once-per-episode update (Adam over
+every parameter) weighs more per step; --episodes 300 gives CartPole's steadier per-step cost.
 
 Example:
   cpsbench bench --plants cartpole,acrobot --agents mlp-64+critic,vqc-paper --episodes 50")]
