@@ -43,12 +43,25 @@ pub struct EvalSummary {
     /// policy's own setting; see [`EvalSetup::hardware`]).
     #[serde(skip_serializing_if = "String::is_empty", default)]
     pub gate_noise: String,
+    /// Label of the challenge evaluated under (a difficulty level, a fault or
+    /// perturbation set of a matrix's `eval_challenges`); empty: none.
+    #[serde(skip_serializing_if = "String::is_empty", default)]
+    pub challenge: String,
+    /// Fraction of all evaluation steps that broke a safety constraint of the plant.
+    #[serde(default)]
+    pub violation_rate: f64,
+    /// Episodes with at least one step that broke a constraint.
+    #[serde(default)]
+    pub episodes_with_violation: usize,
     /// Per-episode returns, in episode order.
     #[serde(skip_serializing_if = "Vec::is_empty", default)]
     pub returns: Vec<f64>,
     /// Per-episode lengths.
     #[serde(skip_serializing_if = "Vec::is_empty", default)]
     pub lengths: Vec<usize>,
+    /// Per-episode steps that broke a constraint.
+    #[serde(skip_serializing_if = "Vec::is_empty", default)]
+    pub violations: Vec<usize>,
 }
 
 /// Seed of evaluation episode `e` at noise index `j` for evaluation seed `seed`.
@@ -80,6 +93,8 @@ pub struct EvalSetup {
     pub greedy: bool,
     /// Hardware noise to run a VQC policy under (`None`: as it is).
     pub hardware: Option<HardwareLevel>,
+    /// The label of the challenge in `base_noise` (result files name it); empty: none.
+    pub challenge: String,
 }
 
 /// One level of a hardware-noise sweep: the rates a VQC's circuit runs under
@@ -185,6 +200,7 @@ pub fn evaluate(
     let mut env = setup.env()?;
     let mut returns = Vec::with_capacity(episodes);
     let mut lengths = Vec::with_capacity(episodes);
+    let mut violations = Vec::with_capacity(episodes);
     let mut successes = 0usize;
     for e in 0..episodes {
         let r = evaluate_episode(policy, &mut env, setup, e, &mut NoObserver)?;
@@ -193,9 +209,12 @@ pub fn evaluate(
         }
         returns.push(r.ret);
         lengths.push(r.length);
+        violations.push(r.violations);
     }
     let (mean_return, std_return) = mean_std(&returns);
-    let mean_length = lengths.iter().sum::<usize>() as f64 / episodes as f64;
+    let steps = lengths.iter().sum::<usize>();
+    let mean_length = steps as f64 / episodes as f64;
+    let violation_rate = violations.iter().sum::<usize>() as f64 / steps.max(1) as f64;
     Ok(EvalSummary {
         sigma: setup.sigma,
         episodes,
@@ -208,8 +227,12 @@ pub fn evaluate(
             .hardware
             .as_ref()
             .map_or_else(String::new, |h| h.label.clone()),
+        challenge: setup.challenge.clone(),
+        violation_rate,
+        episodes_with_violation: violations.iter().filter(|v| **v > 0).count(),
         returns,
         lengths,
+        violations,
     })
 }
 

@@ -158,7 +158,7 @@ pub struct RewardLogProgress {
 flat_csv_row!(RewardLogProgress, &["return", "env_steps"], &["env_steps"]);
 
 /// The columns of `eval.csv` (also the middle columns of `summary.csv`).
-const EVAL_COLUMNS: [&str; 8] = [
+const EVAL_COLUMNS: [&str; 11] = [
     "sigma",
     "episodes",
     "greedy",
@@ -167,10 +167,18 @@ const EVAL_COLUMNS: [&str; 8] = [
     "success_rate",
     "mean_length",
     "gate_noise",
+    "challenge",
+    "violation_rate",
+    "episodes_with_violation",
 ];
 
 /// Columns added after the first result files were written.
-const GATE_NOISE_OPTIONAL: &[&str] = &["gate_noise"];
+const GATE_NOISE_OPTIONAL: &[&str] = &[
+    "gate_noise",
+    "challenge",
+    "violation_rate",
+    "episodes_with_violation",
+];
 
 /// One row of `eval.csv`: the M evaluation episodes of a cell at one σ.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -199,6 +207,15 @@ pub struct EvalRow {
     /// not a VQC.
     #[serde(default)]
     pub gate_noise: String,
+    /// The challenge of a matrix's `eval_challenges` (its label); empty: none.
+    #[serde(default)]
+    pub challenge: String,
+    /// Fraction of the evaluation steps that broke a safety constraint.
+    #[serde(default, serialize_with = "ser_f64")]
+    pub violation_rate: f64,
+    /// Evaluation episodes with at least one constraint violation.
+    #[serde(default)]
+    pub episodes_with_violation: usize,
 }
 
 flat_csv_row!(EvalRow, &EVAL_COLUMNS, GATE_NOISE_OPTIONAL);
@@ -223,6 +240,12 @@ pub struct EvalEpisodeRow {
     /// Hardware-noise level label, as in [`EvalRow::gate_noise`].
     #[serde(default)]
     pub gate_noise: String,
+    /// Challenge label, as in [`EvalRow::challenge`].
+    #[serde(default)]
+    pub challenge: String,
+    /// Steps of the episode that broke a safety constraint.
+    #[serde(default)]
+    pub violations: usize,
 }
 
 flat_csv_row!(
@@ -233,14 +256,16 @@ flat_csv_row!(
         "episode",
         "return",
         "length",
-        "gate_noise"
+        "gate_noise",
+        "challenge",
+        "violations"
     ],
-    &["greedy", "gate_noise"]
+    &["greedy", "gate_noise", "challenge", "violations"]
 );
 
 /// The header `summary.csv` carries: [`SummaryCell`], [`EvalRow`] and
 /// [`TrainTotals`] columns; readers check that every column is present.
-pub const SUMMARY_COLUMNS: [&str; 18] = concat([
+pub const SUMMARY_COLUMNS: [&str; 21] = concat([
     &["cell", "plant", "agent", "seed", "train_noise"],
     &EVAL_COLUMNS,
     &[
@@ -320,7 +345,13 @@ pub struct SummaryRow {
 
 impl CsvRow for SummaryRow {
     const COLUMNS: &'static [&'static str] = &SUMMARY_COLUMNS;
-    const OPTIONAL: &'static [&'static str] = &["baseline_params", "gate_noise"];
+    const OPTIONAL: &'static [&'static str] = &[
+        "baseline_params",
+        "gate_noise",
+        "challenge",
+        "violation_rate",
+        "episodes_with_violation",
+    ];
 
     fn from_record(rec: &StringRecord, header: &StringRecord) -> csv::Result<Self> {
         // Each part picks its own columns by name from the same record.

@@ -352,7 +352,8 @@ fn also_greedy_adds_greedy_rows_beside_the_sampled_ones() {
     assert_eq!(sampled, single.lines().collect::<Vec<_>>());
     let episodes = std::fs::read_to_string(both_out.join(cell).join("eval_episodes.csv")).unwrap();
     assert!(
-        episodes.starts_with("sigma,greedy,episode,return,length,gate_noise\n"),
+        episodes
+            .starts_with("sigma,greedy,episode,return,length,gate_noise,challenge,violations\n"),
         "{episodes}"
     );
     assert_eq!(episodes.lines().count(), 1 + 2 * 2 * 4);

@@ -477,6 +477,9 @@ fn fixed_beam(alpha: f64) -> PlantSpec {
         toml::Value::Array(vec![toml::Value::Table(toml::toml! { name = "none" })]),
     );
     v.insert("termination".into(), toml::Value::Array(vec![]));
+    // The shipped constraints and levels name states and bodies this variant drops.
+    v.remove("constraint");
+    v.remove("levels");
     v.insert(
         "reward".into(),
         toml::Value::Table(toml::toml! { kind = "survival" }),

@@ -230,6 +230,7 @@ fn eval_recordings_replay_exactly_the_scored_episodes() {
         seed,
         greedy: false,
         hardware: None,
+        challenge: String::new(),
     };
     let summary = cpsbench::eval::evaluate(policy.as_mut(), &setup, 12).unwrap();
     let picks = record::best_worst_median(&summary.returns);

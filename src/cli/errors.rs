@@ -24,6 +24,10 @@ fn rename_leading(msg: &str, table: &[(&str, &str)]) -> Option<String> {
 pub fn noise_flags(e: anyhow::Error) -> anyhow::Error {
     match e.downcast_ref::<FieldError>() {
         Some(f) if f.field == "sigma" => anyhow::anyhow!("--noise {}", f.message),
+        Some(f) if f.field == "faults" => anyhow::anyhow!("--fault: {}", f.message),
+        Some(f) if f.field == "disturbances" => anyhow::anyhow!("--disturb: {}", f.message),
+        Some(f) if f.field == "perturbations" => anyhow::anyhow!("--perturb: {}", f.message),
+        Some(f) if f.field == "level" => anyhow::anyhow!("--level: {}", f.message),
         Some(f) => anyhow::anyhow!("--{}: {}", f.field.replace('_', "-"), f.message),
         None => e,
     }

@@ -214,6 +214,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
                 seed: *seed,
                 greedy: a.greedy,
                 hardware: None,
+                challenge: base.level.clone().unwrap_or_default(),
             };
             let r =
                 eval::evaluate(policy.as_mut(), &setup, a.episodes).map_err(errors::noise_flags)?;
@@ -261,6 +262,8 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
                     "mean_return": r.mean_return, "std_return": r.std_return,
                     "success_rate": r.success_rate, "mean_length": r.mean_length,
                     "greedy": r.greedy, "hardware": hardware,
+                    "challenge": r.challenge, "violation_rate": r.violation_rate,
+                    "episodes_with_violation": r.episodes_with_violation,
                 })
             })
             .collect();
@@ -285,12 +288,23 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
         if let Some(h) = &hardware {
             println!("VQC circuit: {h}");
         }
-        println!("| seed | σ | mean return ± std | success rate | mean length |");
-        println!("|---|---|---|---|---|");
+        if !base.level.as_deref().unwrap_or("").is_empty() {
+            println!("difficulty level: {}", base.level.as_deref().unwrap_or(""));
+        }
+        println!(
+            "| seed | σ | mean return ± std | success rate | mean length | violation rate | episodes with a violation |"
+        );
+        println!("|---|---|---|---|---|---|---|");
         for (seed, r) in &rows {
             println!(
-                "| {seed} | {} | {:.1} ± {:.1} | {:.3} | {:.1} |",
-                r.sigma, r.mean_return, r.std_return, r.success_rate, r.mean_length
+                "| {seed} | {} | {:.1} ± {:.1} | {:.3} | {:.1} | {:.4} | {} |",
+                r.sigma,
+                r.mean_return,
+                r.std_return,
+                r.success_rate,
+                r.mean_length,
+                r.violation_rate,
+                r.episodes_with_violation
             );
         }
     }

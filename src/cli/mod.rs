@@ -19,7 +19,7 @@ mod values;
 
 use clap::{Args, Parser, Subcommand};
 
-use cpsbench::noise::{DropoutFallback, NoiseConfig, parse_list};
+use cpsbench::noise::{DropoutFallback, NoiseConfig, parse_inline, parse_list};
 
 /// cpsbench — a physics-backed benchmark suite for adaptive control of cyber-physical systems.
 ///
@@ -106,6 +106,35 @@ pub struct FaultArgs {
     /// Clamp every actuator level to ±this value (actuator saturation).
     #[arg(long, value_name = "LEVEL", allow_negative_numbers = true)]
     pub actuator_saturation: Option<f64>,
+    /// A sensor or actuator fault, as a TOML inline table; repeat for several. Fields: kind,
+    /// obs or actuator (by name; all if absent), value, steps/max_steps (delays), fallback
+    /// ("zero"|"hold", dropouts), onset (step), duration (steps), probability (per step).
+    /// Kinds: sensor-bias, sensor-drift, sensor-gain, sensor-noise, sensor-stuck,
+    /// sensor-dropout, sensor-delay, packet-loss, loss-of-effectiveness, lock-in-place,
+    /// hard-over, actuator-float, actuator-dropout, actuator-saturation, rate-limit,
+    /// actuator-delay. E.g. '{kind = "sensor-bias", obs = "theta", value = 0.02, onset = 100}'.
+    #[arg(long = "fault", value_name = "TABLE")]
+    pub fault: Vec<String>,
+    /// A force or torque on a named body, applied by the physics engine (rapier backend), as a
+    /// TOML inline table; repeat for several. Kinds: impulse (at, impulse = [jx, jy],
+    /// angular_impulse), step, periodic (frequency, phase) and white-noise (force = [fx, fy],
+    /// torque; std for white noise), each with body, optional point (body frame), onset,
+    /// duration. E.g. '{kind = "impulse", body = "pole", at = 50, impulse = [0.5, 0.0]}'.
+    #[arg(long = "disturb", value_name = "TABLE")]
+    pub disturb: Vec<String>,
+    /// Model mismatch: a physical parameter changed from the plant file's, as a TOML inline
+    /// table; repeat for several. param: bodies.NAME.mass, bodies.NAME.scale (size factor),
+    /// bodies.NAME.friction, joints.NAME.damping, actuators.NAME.strength (force factor) or
+    /// gravity; then value = V (fixed), scale = K (factor on the declared value), or
+    /// dist = "uniform" (low, high) / "normal" (mean, std; clipped to low/high) drawn per
+    /// episode. E.g. '{param = "bodies.pole.mass", dist = "uniform", low = 0.05, high = 0.3}'.
+    #[arg(long = "perturb", value_name = "TABLE")]
+    pub perturb: Vec<String>,
+    /// A difficulty level declared by the plant file (`[levels.NAME]`: easy, medium, hard; see
+    /// `cpsbench plants NAME`), or `none`. The other noise and fault flags go on top of it:
+    /// a value given replaces the level's, --fault/--disturb/--perturb add to its lists.
+    #[arg(long, value_name = "NAME")]
+    pub level: Option<String>,
 }
 
 impl NoiseArgs {
@@ -157,6 +186,16 @@ impl FaultArgs {
         if self.actuator_saturation.is_some() {
             cfg.actuator_saturation = self.actuator_saturation;
         }
+        for f in &self.fault {
+            cfg.faults.push(parse_inline(f, "--fault")?);
+        }
+        for d in &self.disturb {
+            cfg.disturbances.push(parse_inline(d, "--disturb")?);
+        }
+        for p in &self.perturb {
+            cfg.perturbations.push(parse_inline(p, "--perturb")?);
+        }
+        cfg.level = self.level.clone();
         Ok(cfg)
     }
 }

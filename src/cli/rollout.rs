@@ -182,6 +182,16 @@ pub fn run(a: RolloutArgs) -> anyhow::Result<()> {
             String::new()
         }
     );
+    if !env.spec().model().constraints.is_empty() {
+        let steps: usize = results.iter().map(|r| r.length).sum();
+        let bad: usize = results.iter().map(|r| r.violations).sum();
+        println!(
+            "safety constraints: {bad} of {steps} steps violated one (rate {:.4}); {} of {} episodes had a violation",
+            bad as f64 / steps.max(1) as f64,
+            results.iter().filter(|r| r.violations > 0).count(),
+            results.len()
+        );
+    }
     if let Some(p) = &a.dump {
         println!("wrote {}", p.display());
     }

@@ -60,6 +60,8 @@ pub struct StepView<'a> {
     pub truncated: bool,
     /// The state became non-finite and the env ended the episode.
     pub diverged: bool,
+    /// The step broke a safety constraint of the plant.
+    pub violated: bool,
 }
 
 /// Sees every episode's reset, steps and end (the trainer's buffer, a recorder,
@@ -146,6 +148,8 @@ pub struct Episode {
     pub truncated: bool,
     /// Ended because the state became non-finite.
     pub diverged: bool,
+    /// Steps that broke a safety constraint of the plant.
+    pub violations: usize,
 }
 
 /// Runs one episode of `actor` on `env` from `start`, showing every step to `observer`.
@@ -166,12 +170,14 @@ pub fn run_episode(
         terminated: false,
         truncated: false,
         diverged: false,
+        violations: 0,
     };
     loop {
         let action = actor.act(&obs, ep.length)?;
         let st = env.advance(action)?;
         ep.ret += st.reward;
         ep.length += 1;
+        ep.violations += usize::from(st.violated);
         observer.on_step(
             env,
             &StepView {
@@ -183,6 +189,7 @@ pub fn run_episode(
                 terminated: st.terminated,
                 truncated: st.truncated,
                 diverged: st.diverged,
+                violated: st.violated,
             },
         );
         obs.copy_from_slice(env.obs());

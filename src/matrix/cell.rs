@@ -125,6 +125,7 @@ fn run_onnx_cell(
 #[derive(Clone, Debug)]
 struct Condition {
     hardware: Option<HardwareLevel>,
+    challenge: Option<super::challenge::Challenge>,
     sigma_index: usize,
     sigma: f64,
     greedy: bool,
@@ -144,6 +145,7 @@ fn conditions(m: &Matrix, cell: &Cell) -> Vec<Condition> {
         for (j, s) in m.eval_noise.iter().enumerate() {
             out.push(Condition {
                 hardware: first.cloned(),
+                challenge: None,
                 sigma_index: j,
                 sigma: *s,
                 greedy,
@@ -154,11 +156,23 @@ fn conditions(m: &Matrix, cell: &Cell) -> Vec<Condition> {
         for h in &m.eval_hardware[1..] {
             out.push(Condition {
                 hardware: Some(h.clone()),
+                challenge: None,
                 sigma_index: 0,
                 sigma: m.eval_noise[0],
                 greedy: m.greedy,
             });
         }
+    }
+    // Challenges run at the first σ in the primary mode, under the VQC's
+    // first hardware level (if any), as every other single-σ study does.
+    for ch in m.challenges.iter().filter(|c| c.applies_to(&cell.plant)) {
+        out.push(Condition {
+            hardware: first.cloned(),
+            challenge: Some(ch.clone()),
+            sigma_index: 0,
+            sigma: m.eval_noise[0],
+            greedy: m.greedy,
+        });
     }
     out
 }
@@ -198,12 +212,19 @@ fn eval_setup(cell: &Cell, spec: &Arc<PlantSpec>, c: &Condition) -> eval::EvalSe
     eval::EvalSetup {
         spec: spec.clone(),
         backend: cell.config.backend,
-        base_noise: NoiseConfig::default(),
+        base_noise: c
+            .challenge
+            .as_ref()
+            .map_or_else(NoiseConfig::default, |ch| ch.noise.clone()),
         sigma: c.sigma,
         sigma_index: c.sigma_index,
         seed: cell.eval_seed,
         greedy: c.greedy,
         hardware: c.hardware.clone(),
+        challenge: c
+            .challenge
+            .as_ref()
+            .map_or_else(String::new, |ch| ch.label.clone()),
     }
 }
 
@@ -227,9 +248,12 @@ fn record_cell(
         }
         let h = &c.hardware;
         let picks = crate::record::best_worst_median_labeled(&r.returns);
-        let under = h
+        let mut under = h
             .as_ref()
             .map_or_else(String::new, |h| format!(" under {}", h.label));
+        if let Some(ch) = &c.challenge {
+            under.push_str(&format!(" ({})", ch.label));
+        }
         let meta = crate::record::RecordMeta {
             agent: cell.agent.clone(),
             seed: cell.seed,
@@ -244,10 +268,13 @@ fn record_cell(
             ],
         };
         let episodes: Vec<usize> = picks.iter().map(|(i, _)| *i).collect();
-        let stem = match h {
+        let mut stem = match h {
             Some(h) => format!("eval_{}_sigma{}", file_safe(&h.label), r.sigma),
             None => format!("eval_sigma{}", r.sigma),
         };
+        if let Some(ch) = &c.challenge {
+            stem = format!("eval_{}_{}", file_safe(&ch.label), &stem["eval_".len()..]);
+        }
         let path = dir.join(format!("{stem}.rrd"));
         let setup = eval_setup(cell, spec, c);
         crate::record::record_eval_episodes(&path, policy, &setup, &episodes, &meta)?;

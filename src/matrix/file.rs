@@ -75,6 +75,10 @@ pub struct MatrixSection {
     /// evaluated once per σ, as without this list.
     #[serde(default)]
     pub eval_gate_noise: Vec<toml::Value>,
+    /// Difficulty levels every cell is also evaluated at (the plants'
+    /// `[levels.NAME]`, or `none`), at the first σ (see [`super::challenge`]).
+    #[serde(default)]
+    pub levels: Vec<String>,
 }
 
 fn zero_list() -> Vec<f64> {
@@ -88,6 +92,12 @@ struct MatrixFile {
     matrix: MatrixSection,
     #[serde(default)]
     agents: Vec<toml::Table>,
+    /// Perturbation sweeps (see [`super::challenge`]).
+    #[serde(default)]
+    sweeps: Vec<super::challenge::SweepSpec>,
+    /// Named challenge sets (see [`super::challenge`]).
+    #[serde(default)]
+    challenges: Vec<toml::Table>,
 }
 
 /// A resolved matrix: every agent's full TrainConfig, ready to run.
@@ -141,6 +151,9 @@ pub struct Matrix {
     /// Hardware-noise levels of the VQC evaluation sweep (empty: none).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub eval_hardware: Vec<HardwareLevel>,
+    /// Challenge conditions: levels, sweep points, named sets (empty: none).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub challenges: Vec<super::challenge::Challenge>,
 }
 
 /// Resolves one entry of `eval_gate_noise` (`what` names it in errors).
@@ -299,7 +312,14 @@ impl Matrix {
                     .map_err(|e| bad(format!("agent `{name}`: {e:#}")))?;
             }
         }
+        let mut backends: Vec<_> = agents.configs.values().map(|c| c.backend).collect();
+        backends.sort_by_key(|b| format!("{b:?}"));
+        backends.dedup();
+        let challenges =
+            super::challenge::resolve(&m.levels, &f.sweeps, &f.challenges, &specs, &backends)
+                .map_err(|e| bad(format!("{e:#}")))?;
         let matrix = Matrix {
+            challenges,
             name: m.name.clone(),
             seed: m.seed,
             plants: m.plants.clone(),

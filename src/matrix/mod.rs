@@ -33,6 +33,7 @@
 
 mod cell;
 mod cells;
+pub mod challenge;
 mod file;
 mod lock;
 mod merge;

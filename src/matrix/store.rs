@@ -125,6 +125,9 @@ pub fn eval_rows(evals: &[EvalSummary]) -> Vec<EvalRow> {
             success_rate: r.success_rate,
             mean_length: r.mean_length,
             gate_noise: r.gate_noise.clone(),
+            challenge: r.challenge.clone(),
+            violation_rate: r.violation_rate,
+            episodes_with_violation: r.episodes_with_violation,
         })
         .collect()
 }
@@ -147,6 +150,8 @@ fn eval_episode_rows(evals: &[EvalSummary]) -> Vec<EvalEpisodeRow> {
                 ret: *ret,
                 length: *len,
                 gate_noise: r.gate_noise.clone(),
+                challenge: r.challenge.clone(),
+                violations: r.violations.get(e).copied().unwrap_or(0),
             });
         }
     }

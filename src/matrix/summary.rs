@@ -61,10 +61,11 @@ pub fn text_summary(m: &Matrix, out: &Path) -> anyhow::Result<String> {
     let mut by: BTreeMap<(String, String, String), Vec<f64>> = BTreeMap::new();
     // The matrix's primary action mode and hardware level; `also_greedy`
     // rows and the other levels are in the report.
-    for r in rows
-        .into_iter()
-        .filter(|r| r.eval.greedy == m.greedy && m.is_main_level(&r.eval.gate_noise))
-    {
+    for r in rows.into_iter().filter(|r| {
+        r.eval.greedy == m.greedy
+            && m.is_main_level(&r.eval.gate_noise)
+            && r.eval.challenge.is_empty()
+    }) {
         by.entry((r.cell.plant, r.cell.agent, fmt_f64(r.eval.sigma)))
             .or_default()
             .push(r.eval.mean_return);

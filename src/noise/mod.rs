@@ -12,9 +12,10 @@
 //! 1. **actuator chain** on the commanded action u_t ([`ActuatorChannel`]):
 //!    [`ActuatorDropout`] (with probability p the action becomes the no-op
 //!    action or the last applied one), [`Saturation`] (every level clamped to
-//!    ±`actuator_saturation`), then the plant file's own [`BiasLimit`]
-//!    (level + `bias`, clamped to ±`limit`);
-//! 2. the dynamics step, then **process noise** w_t ([`ProcessNoise`]). It is
+//!    ±`actuator_saturation`), the actuator [`fault`]s in list order, then
+//!    the plant file's own [`BiasLimit`] (level + `bias`, clamped to ±`limit`);
+//! 2. the [`disturbance`]s of the step (forces and torques on named bodies,
+//!    applied by the physics engine), the dynamics step, then **process noise** w_t ([`ProcessNoise`]). It is
 //!    physics, not a channel: it acts on generalised velocities (joint speeds,
 //!    body velocities), never on positions, because a random velocity kick is a
 //!    random generalised impulse, which keeps the rigid-body state consistent
@@ -22,7 +23,7 @@
 //!    noise through the dynamics, as real disturbances do;
 //! 3. **sensor chain** on the reading h(x_{t+1}) ([`SensorChannel`]):
 //!    [`Measurement`] (v_t and ε_t, then quantisation to the resolution, one
-//!    dimension at a time), [`Delay`] (the policy sees the reading from
+//!    dimension at a time), the sensor [`fault`]s in list order, [`Delay`] (the policy sees the reading from
 //!    `sensor_delay` steps ago), then [`SensorDropout`] (with probability p the
 //!    previous delivered observation is repeated).
 //!
@@ -37,15 +38,21 @@
 
 mod actuation;
 mod delay;
+pub mod disturbance;
 mod dropout;
+pub mod fault;
+pub mod level;
 mod measurement;
+pub mod perturbation;
 mod process;
 
 use serde::{Deserialize, Serialize};
 
 pub use actuation::{BiasLimit, Saturation};
 pub use delay::Delay;
+pub use disturbance::{DisturbKind, DisturbSpec, Disturbances};
 pub use dropout::{ActuatorDropout, SensorDropout};
+pub use fault::{FaultKind, FaultSpec, parse_inline};
 pub use measurement::Measurement;
 pub use process::ProcessNoise;
 
@@ -83,6 +90,19 @@ pub struct NoiseConfig {
     pub dropout_fallback: DropoutFallback,
     /// Saturation: every actuator level clamped to ±this (in addition to the file's limits).
     pub actuator_saturation: Option<f64>,
+    /// Sensor and actuator faults with onsets, durations and intermittency ([`fault`]).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub faults: Vec<FaultSpec>,
+    /// Forces and torques on named bodies, applied by the physics ([`disturbance`]).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub disturbances: Vec<DisturbSpec>,
+    /// Physical parameters changed from the plant file's ([`perturbation`]).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub perturbations: Vec<perturbation::PerturbSpec>,
+    /// A difficulty level of the plant file (`easy`, `medium`, `hard`; `none`
+    /// or absent: no level) under the settings above ([`level`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub level: Option<String>,
 }
 
 /// Longest sensor delay accepted without a plant at hand: the longest horizon
@@ -199,6 +219,14 @@ pub struct PlantPorts {
     pub actuators: Vec<(f64, Option<f64>)>,
     /// The plant's horizon in steps: the longest useful sensor delay (0 = unknown).
     pub horizon: usize,
+    /// Observation names, in observation order (fault targets).
+    pub obs_names: Vec<String>,
+    /// Actuator names, in actuator order (fault targets).
+    pub actuator_names: Vec<String>,
+    /// Body names, in `[[bodies]]` order (disturbance targets).
+    pub body_names: Vec<String>,
+    /// The control step in seconds (periodic disturbances).
+    pub dt: f64,
 }
 
 /// The noise and faults of one environment, ready to apply.
@@ -209,6 +237,8 @@ pub struct Channels {
     pub process: ProcessNoise,
     /// Applied to every reading, in order.
     pub sensor: Vec<Box<dyn SensorChannel>>,
+    /// Forces and torques the dynamics apply at each step.
+    pub disturbances: Disturbances,
 }
 
 impl NoiseConfig {
@@ -247,6 +277,15 @@ impl NoiseConfig {
                 "actuator_saturation",
                 format!("must be a positive finite number, got {s}"),
             ));
+        }
+        for (i, f) in self.faults.iter().enumerate() {
+            f.validate(i)?;
+        }
+        for (i, d) in self.disturbances.iter().enumerate() {
+            d.validate(i)?;
+        }
+        for (i, p) in self.perturbations.iter().enumerate() {
+            p.validate(i)?;
         }
         Ok(())
     }
@@ -307,13 +346,18 @@ impl NoiseConfig {
         if let Some(s) = self.actuator_saturation {
             actuator.push(Box::new(Saturation::new(s)));
         }
-        actuator.push(Box::new(BiasLimit::new(plant.actuators.clone())));
-
         let mut sensor: Vec<Box<dyn SensorChannel>> = Vec::new();
         let measurement = Measurement::new(obs, self.sigma, quant);
         if measurement.is_active() {
             sensor.push(Box::new(measurement));
         }
+        for (i, f) in self.faults.iter().enumerate() {
+            match f.build(i, plant)? {
+                fault::Built::Sensor(c) => sensor.push(c),
+                fault::Built::Actuator(c) => actuator.push(c),
+            }
+        }
+        actuator.push(Box::new(BiasLimit::new(plant.actuators.clone())));
         if self.sensor_delay > 0 {
             sensor.push(Box::new(Delay::new(self.sensor_delay)));
         }
@@ -324,6 +368,7 @@ impl NoiseConfig {
             actuator,
             process: ProcessNoise::new(process),
             sensor,
+            disturbances: Disturbances::new(&self.disturbances, plant)?,
         })
     }
 }
@@ -340,6 +385,10 @@ mod tests {
             noop_action: 1,
             actuators: vec![(0.0, None)],
             horizon: 10,
+            obs_names: vec!["x".into(), "v".into()],
+            actuator_names: vec!["push".into()],
+            body_names: vec!["cart".into()],
+            dt: 0.02,
         }
     }
 

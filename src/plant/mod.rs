@@ -4,19 +4,26 @@
 //! a backend with the noise and fault channels of [`crate::noise`], reward,
 //! termination and truncation.
 
+mod constraints;
 pub mod model;
+pub mod perturb;
+mod perturbed_env;
+mod ports;
+
+use ports::observation_bounds;
+pub(crate) use ports::ports;
 pub mod rapier;
 pub mod reference;
 pub mod spec;
 
 use std::sync::Arc;
 
+use crate::noise::disturbance::Wrench;
 use crate::noise::{
-    ActuatorChannel, ActuatorCtx, Command, NoiseConfig, PlantPorts, ProcessNoise, SensorChannel,
+    ActuatorChannel, ActuatorCtx, Command, Disturbances, NoiseConfig, ProcessNoise, SensorChannel,
     SensorCtx,
 };
 use crate::rng::{self, Rng};
-use model::{PlantModel, Signal};
 pub use spec::PlantSpec;
 
 /// The dynamics f(x, u) of a plant: something that holds a state and advances it.
@@ -35,6 +42,11 @@ pub trait Dynamics: Send {
     fn step(&mut self, levels: &[f64]);
     /// World pose (x, y, angle) of every body; `false` if this backend has no geometry.
     fn body_poses(&mut self, out: &mut Vec<[f64; 3]>) -> bool;
+    /// Adds an external force/torque for the next [`Dynamics::step`] only;
+    /// `false` if this backend has no bodies to push (the closed-form references).
+    fn push(&mut self, _wrench: &Wrench) -> bool {
+        false
+    }
 }
 
 impl Dynamics for rapier::RapierPlant {
@@ -52,6 +64,10 @@ impl Dynamics for rapier::RapierPlant {
     }
     fn body_poses(&mut self, out: &mut Vec<[f64; 3]>) -> bool {
         rapier::RapierPlant::body_poses(self, out);
+        true
+    }
+    fn push(&mut self, wrench: &Wrench) -> bool {
+        rapier::RapierPlant::push(self, wrench);
         true
     }
 }
@@ -80,6 +96,8 @@ pub struct Step {
     pub truncated: bool,
     /// The state became NaN/infinite; the episode was ended instead of propagating it.
     pub diverged: bool,
+    /// The step broke a safety constraint of the plant (`[[constraint]]`).
+    pub violated: bool,
 }
 
 /// What [`Env::advance`] returns: a [`Step`] without the observation, which
@@ -94,6 +112,8 @@ pub struct Outcome {
     pub truncated: bool,
     /// The state became NaN/infinite; the episode was ended instead of propagating it.
     pub diverged: bool,
+    /// The step broke a safety constraint of the plant (`[[constraint]]`).
+    pub violated: bool,
 }
 
 /// Errors from using an [`Env`] out of contract.
@@ -142,6 +162,11 @@ pub struct Env {
     process: ProcessNoise,
     /// Sensor chain, in application order.
     sensors: Vec<Box<dyn SensorChannel>>,
+    disturbances: Disturbances,
+    /// The disturbance wrenches applied during the last step.
+    wrenches: Vec<Wrench>,
+    /// Actuator levels applied at the step before the last (actuator-rate constraints).
+    prev_levels: Vec<f64>,
     state: Vec<f64>,
     scratch: Vec<f64>,
     levels: Vec<f64>,
@@ -153,13 +178,31 @@ pub struct Env {
     last_action: usize,
     /// Start-state draws.
     rng_init: Rng,
-    /// Whether any termination tests a body point (poses are then computed each step).
-    needs_poses: bool,
     poses: Vec<[f64; 3]>,
     /// Truncation horizon (the plant's, unless [`Env::set_horizon`] changed it).
     horizon: usize,
     /// Bounds of the delivered observation (see [`Env::observation_bounds`]).
     obs_bounds: Vec<[f64; 2]>,
+    /// Model mismatch, if any: the plant the dynamics are built from.
+    perturber: Option<perturb::Perturber>,
+    /// Per actuator: force per unit level (empty when no strength is perturbed).
+    strength: Vec<f64>,
+    /// The perturbed plant of the current episode (`None`: the file's).
+    episode_spec: Option<Arc<PlantSpec>>,
+}
+
+type Backends = (Box<dyn Dynamics>, Option<rapier::RapierPlant>);
+
+/// The dynamics of `spec` on `backend`, plus the geometry-only rapier world a
+/// reference backend needs for drawing and body-point terminations.
+fn build_backend(spec: &PlantSpec, backend: Backend) -> anyhow::Result<Backends> {
+    Ok(match backend {
+        Backend::Rapier => (Box::new(rapier::RapierPlant::build(spec)?), None),
+        Backend::Reference => (
+            reference::build(spec)?,
+            Some(rapier::RapierPlant::build(spec)?),
+        ),
+    })
 }
 
 /// Wraps an angle into (−π, π].
@@ -167,57 +210,6 @@ pub fn wrap_angle(a: f64) -> f64 {
     use std::f64::consts::PI;
     let w = (a + PI).rem_euclid(2.0 * PI) - PI;
     if w == -PI { PI } else { w }
-}
-
-/// See [`Env::observation_bounds`]. Called after the channels were built, so
-/// the noise vectors are known to broadcast.
-fn observation_bounds(m: &PlantModel, noise: &NoiseConfig) -> Vec<[f64; 2]> {
-    let k = m.observations.len();
-    let per_dim = |v: &Option<Vec<f64>>| -> Option<Vec<f64>> {
-        v.as_ref()
-            .and_then(|v| crate::noise::broadcast(v, k, "").ok())
-    };
-    let obs_noise = per_dim(&noise.obs_noise)
-        .unwrap_or_else(|| m.observations.iter().map(|o| o.noise).collect());
-    let quant = per_dim(&noise.quantization).unwrap_or_else(|| vec![0.0; k]);
-    // Process noise kicks rates after the dynamics (and after a joint's speed
-    // clip): a reading of a kicked state is unbounded too.
-    let kicked: Vec<bool> = match &noise.process_noise {
-        Some(v) if v.len() == 1 => m
-            .states
-            .iter()
-            .map(|s| s.quantity.is_rate() && v[0] > 0.0)
-            .collect(),
-        Some(v) => m.states.iter().zip(v).map(|(_, x)| *x > 0.0).collect(),
-        None => m.states.iter().map(|s| s.process_noise > 0.0).collect(),
-    };
-    m.observations
-        .iter()
-        .enumerate()
-        .map(|(i, o)| {
-            if noise.sigma > 0.0 || obs_noise[i] > 0.0 || quant[i] > 0.0 || kicked[o.state] {
-                [f64::NEG_INFINITY, f64::INFINITY]
-            } else {
-                o.bounds
-            }
-        })
-        .collect()
-}
-
-/// What the noise and fault channels need to know about a plant.
-fn ports(m: &PlantModel) -> PlantPorts {
-    PlantPorts {
-        states: m
-            .states
-            .iter()
-            .map(|s| (s.name.clone(), s.quantity.is_rate(), s.process_noise))
-            .collect(),
-        obs_noise: m.observations.iter().map(|o| o.noise).collect(),
-        action_levels: m.actions.iter().map(|a| a.levels.clone()).collect(),
-        noop_action: m.noop_action,
-        actuators: m.actuators.iter().map(|a| (a.bias, a.limit)).collect(),
-        horizon: m.horizon,
-    }
 }
 
 impl Env {
@@ -236,13 +228,34 @@ impl Env {
         noise: &NoiseConfig,
     ) -> anyhow::Result<Self> {
         let m = spec.model();
+        let resolved = noise.with_level(&m.name, &m.levels)?;
+        let noise = &resolved;
         let channels = noise.channels(&ports(m))?;
-        let (dynamics, kinematics): (Box<dyn Dynamics>, _) = match backend {
-            Backend::Rapier => (Box::new(rapier::RapierPlant::build(&spec)?), None),
-            Backend::Reference => (
-                reference::build(&spec)?,
-                Some(rapier::RapierPlant::build(&spec)?),
-            ),
+        if backend == Backend::Reference && !channels.disturbances.is_empty() {
+            anyhow::bail!(
+                "disturbances are forces on bodies, applied by the physics engine; the reference backend integrates closed-form equations with no bodies to push (use --backend rapier)"
+            );
+        }
+        let perturber = perturb::Perturber::new(&spec, &noise.perturbations)?;
+        if let Some(p) = &perturber {
+            p.check_backend(backend)?;
+        }
+        let (built, strength, episode_spec) = match &perturber {
+            Some(p) => {
+                let q = p.plant(0);
+                (
+                    build_backend(&q.spec, backend)?,
+                    q.strength,
+                    Some(Arc::new(q.spec)),
+                )
+            }
+            None => (build_backend(&spec, backend)?, Vec::new(), None),
+        };
+        let (dynamics, kinematics) = built;
+        let strength = if strength.iter().all(|s| *s == 1.0) {
+            Vec::new()
+        } else {
+            strength
         };
         let (n, k) = (m.states.len(), m.observations.len());
         let obs_bounds = observation_bounds(m, noise);
@@ -255,6 +268,9 @@ impl Env {
             actuators: channels.actuator,
             process: channels.process,
             sensors: channels.sensor,
+            disturbances: channels.disturbances,
+            wrenches: Vec::new(),
+            prev_levels: vec![0.0; m.actuators.len()],
             state: vec![0.0; n],
             scratch: vec![0.0; n],
             levels: vec![0.0; m.actuators.len()],
@@ -264,11 +280,10 @@ impl Env {
             status: Status::NotReset,
             last_action: m.noop_action,
             rng_init: rng::stream(0, "reset"),
-            needs_poses: m
-                .terminations
-                .iter()
-                .any(|t| matches!(t.signal, Signal::BodyPoint { .. })),
             poses: Vec::new(),
+            perturber,
+            strength,
+            episode_spec,
             spec,
         })
     }
@@ -326,6 +341,10 @@ impl Env {
     pub fn last_levels(&self) -> &[f64] {
         &self.levels
     }
+    /// The disturbance forces and torques applied during the last step (for drawing).
+    pub fn last_wrenches(&self) -> &[Wrench] {
+        &self.wrenches
+    }
     /// Action actually applied at the last step (after actuator dropout).
     pub fn last_applied_action(&self) -> usize {
         self.last_action
@@ -372,16 +391,20 @@ impl Env {
 
     /// Writes x_0, reseeds every channel from `seed` and delivers y_0.
     fn start(&mut self, x0: &[f64], seed: u64) {
+        self.perturb_for(seed);
         self.dynamics.reset(x0);
         self.dynamics.state(&mut self.state);
         self.t = 0;
         self.status = Status::Running;
         self.last_action = self.spec.model().noop_action;
         self.levels.iter_mut().for_each(|l| *l = 0.0);
+        self.prev_levels.iter_mut().for_each(|l| *l = 0.0);
         for a in &mut self.actuators {
             a.reset(seed);
         }
         self.process.reset(seed);
+        self.disturbances.reset(seed);
+        self.wrenches.clear();
         self.read_sensors();
         let ctx = SensorCtx {
             t: 0,
@@ -412,6 +435,7 @@ impl Env {
             terminated: o.terminated,
             truncated: o.truncated,
             diverged: o.diverged,
+            violated: o.violated,
         })
     }
 
@@ -438,6 +462,17 @@ impl Env {
             .reward
             .step_reward(&self.state, &self.levels);
 
+        if !self.disturbances.is_empty() {
+            self.disturbances.wrenches(self.t, &mut self.wrenches);
+            for w in &self.wrenches {
+                self.dynamics.push(w);
+            }
+        }
+        // Actuator strength is the plant's (a weaker motor), after the reward
+        // has seen the commanded levels.
+        for (l, s) in self.levels.iter_mut().zip(&self.strength) {
+            *l *= s;
+        }
         self.dynamics.step(&self.levels);
         self.dynamics.state(&mut self.scratch);
         if self.process.apply(&mut self.scratch) {
@@ -454,10 +489,12 @@ impl Env {
                 terminated: true,
                 truncated,
                 diverged: true,
+                violated: false,
             });
         }
         std::mem::swap(&mut self.state, &mut self.scratch);
         let terminated = self.check_termination();
+        let violated = self.violates();
         let reward = self.spec.model().reward.settle(reward, terminated);
 
         self.read_sensors();
@@ -477,11 +514,13 @@ impl Env {
             terminated,
             truncated,
             diverged: false,
+            violated,
         })
     }
 
     /// Runs the commanded action through the actuator chain into `self.levels`.
     fn actuate(&mut self, action: usize) {
+        self.prev_levels.copy_from_slice(&self.levels);
         self.levels
             .copy_from_slice(&self.spec.model().actions[action].levels);
         let mut cmd = Command {
@@ -499,38 +538,7 @@ impl Env {
     }
 
     fn check_termination(&mut self) -> bool {
-        let terminations = &self.spec.model().terminations;
-        let outside = |v: f64, t: &model::Termination| v < t.low || v > t.high;
-        for t in terminations {
-            if let Signal::State(i) = t.signal
-                && outside(self.state[i], t)
-            {
-                return true;
-            }
-        }
-        if !self.needs_poses {
-            return false;
-        }
-        refresh_poses(
-            &mut *self.dynamics,
-            self.kinematics.as_mut(),
-            &self.state,
-            &mut self.poses,
-        );
-        for t in terminations {
-            if let Signal::BodyPoint { body, point, axis } = t.signal {
-                let [x, y, a] = self.poses[body];
-                let (s, c) = a.sin_cos();
-                let w = [
-                    x + c * point[0] - s * point[1],
-                    y + s * point[0] + c * point[1],
-                ];
-                if outside(w[axis], t) {
-                    return true;
-                }
-            }
-        }
-        false
+        self.any_outside(false)
     }
 
     /// World pose (x, y, angle) of every body at the current state, for drawing.
@@ -547,7 +555,7 @@ impl Env {
 
 /// Body poses at `state`: from the backend, or from the geometry-only rapier
 /// world when the backend (a closed-form reference) has no geometry.
-fn refresh_poses(
+pub(super) fn refresh_poses(
     dynamics: &mut dyn Dynamics,
     kinematics: Option<&mut rapier::RapierPlant>,
     state: &[f64],

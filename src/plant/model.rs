@@ -374,6 +374,8 @@ pub enum Signal {
         /// World axis: 0 = x, 1 = y.
         axis: usize,
     },
+    /// How much an actuator's applied level changed in the last step (constraints only).
+    ActuatorRate(usize),
 }
 
 /// One termination condition: the episode ends when `signal` leaves `[low, high]`.
@@ -431,6 +433,10 @@ pub struct PlantModel {
     pub reward: RewardSpec,
     /// The file's `[defaults.train]` table, if any.
     pub train_defaults: Option<toml::Table>,
+    /// Safety constraints (`[[constraint]]`): violations are counted, the episode goes on.
+    pub constraints: Vec<Termination>,
+    /// Difficulty levels (`[levels.NAME]`), easiest first.
+    pub levels: Vec<(String, crate::noise::NoiseConfig)>,
 }
 
 impl PlantModel {

@@ -32,7 +32,8 @@ pub struct SeedStat {
 }
 
 impl SeedStat {
-    fn of(v: &[f64]) -> Option<SeedStat> {
+    /// The statistic of per-seed values (`None` when there are none).
+    pub fn of(v: &[f64]) -> Option<SeedStat> {
         (!v.is_empty()).then(|| SeedStat {
             mean: stats::mean(v),
             std: stats::sample_std(v).unwrap_or(0.0),

@@ -25,6 +25,7 @@
 //! improvement, performance profiles) and `markdown.rs` write `summary.md`, [`plots`] draws one file per
 //! figure, `paper.rs` holds the paper's numbers and `format.rs` the number formats.
 
+pub mod challenges;
 mod compare;
 mod format;
 pub mod hardware;
@@ -86,6 +87,8 @@ pub fn write_report(dir: &Path) -> anyhow::Result<ReportSummary> {
         .collect();
     let mut md = markdown::summary_markdown(&study, paper, &plot_names);
     md.push_str(&hardware::section(&hw, &hw_stems));
+    let ch = challenges::challenge_plants(&study);
+    md.push_str(&challenges::section(&ch, &study));
     crate::io::write_text(&md_path, &md)?;
     files.push(md_path);
     for (plant, stems) in study.plants.iter().zip(&plot_names) {
@@ -93,6 +96,17 @@ pub fn write_report(dir: &Path) -> anyhow::Result<ReportSummary> {
     }
     for h in &hw {
         files.extend(plots::write_hardware_plot(h, &out, &hw_stems[&h.plant])?);
+    }
+    for p in &ch {
+        for sw in &p.sweeps {
+            let nominal = crate::plant::spec::resolve(&p.plant)
+                .ok()
+                .and_then(|s| challenges::declared(s.model(), &sw.param));
+            let stem = challenges::robustness_stem(&p.plant, &sw.name);
+            files.extend(plots::write_robustness_plot(
+                &p.plant, sw, nominal, &out, &stem,
+            )?);
+        }
     }
     let text = markdown::terminal_summary(&study, paper, &out, files.len());
     Ok(ReportSummary {

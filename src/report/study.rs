@@ -117,6 +117,9 @@ pub struct Study {
     /// Every `summary.csv` row of the VQC hardware-noise sweep (all levels,
     /// the first included); empty without `eval_gate_noise`.
     pub hardware: Vec<SummaryRow>,
+    /// Every `summary.csv` row of a challenge condition (levels, sweeps,
+    /// named sets); empty without them.
+    pub challenges: Vec<SummaryRow>,
 }
 
 impl Study {
@@ -128,6 +131,10 @@ impl Study {
         }
         let meta = Matrix::read_json(&dir.join(results::MATRIX_JSON))?;
         let all_rows = read_summary(&dir.join(results::SUMMARY))?;
+        // The challenge conditions (levels, sweeps, fault sets) have their own section.
+        let (challenges, all_rows): (Vec<SummaryRow>, Vec<SummaryRow>) = all_rows
+            .into_iter()
+            .partition(|r| !r.eval.challenge.is_empty());
         // The hardware-noise sweep's other levels have their own section.
         let (rows, hardware): (Vec<SummaryRow>, Vec<SummaryRow>) = all_rows
             .into_iter()
@@ -225,6 +232,7 @@ impl Study {
             sigmas,
             plants,
             hardware,
+            challenges,
         })
     }
 
@@ -348,7 +356,7 @@ fn load_cell(
         // level; their episodes belong to the hardware section.
         for e in eps
             .into_iter()
-            .filter(|e| meta.is_main_level(&e.gate_noise))
+            .filter(|e| meta.is_main_level(&e.gate_noise) && e.challenge.is_empty())
         {
             match eval_returns
                 .iter_mut()

@@ -27,6 +27,9 @@ fn summary_row() -> SummaryRow {
             success_rate: 0.81,
             mean_length: 460.456,
             gate_noise: String::new(),
+            challenge: String::new(),
+            violation_rate: 0.0,
+            episodes_with_violation: 0,
         },
         train: TrainTotals {
             num_params: 4610,
@@ -48,8 +51,8 @@ fn check_columns<R: CsvRow>(sample: &str) {
 #[test]
 fn columns_are_the_serde_field_names() {
     check_columns::<RewardLogRow>("0,1.0,1,0.0,0.0,0.0,1");
-    check_columns::<EvalRow>("0.0,1,true,1.0,0.0,1.0,1.0,p2=0.01");
-    check_columns::<EvalEpisodeRow>("0.0,false,0,1.0,1,");
+    check_columns::<EvalRow>("0.0,1,true,1.0,0.0,1.0,1.0,p2=0.01,hard,0.25,1");
+    check_columns::<EvalEpisodeRow>("0.0,false,0,1.0,1,,easy,2");
     let row = summary_row();
     let parts = [
         serde_header(&row.cell),
@@ -61,7 +64,7 @@ fn columns_are_the_serde_field_names() {
 
 #[test]
 fn floats_are_written_as_shortest_repr_and_round_trip() {
-    let line = "cartpole__mlp-64__s0__n0,cartpole,mlp-64,0,0.0,0.02,500,false,460.456,99.65231589882885,0.81,460.456,,4610,4545,400,164218,479.3";
+    let line = "cartpole__mlp-64__s0__n0,cartpole,mlp-64,0,0.0,0.02,500,false,460.456,99.65231589882885,0.81,460.456,,,0.0,0,4610,4545,400,164218,479.3";
     let text = format!("{}\n{line}\n", SUMMARY_COLUMNS.join(","));
     assert_eq!(csv_text(&[summary_row()]), text);
     let back: Vec<SummaryRow> = parse_csv(&text, "summary.csv").unwrap();
@@ -74,10 +77,12 @@ fn floats_are_written_as_shortest_repr_and_round_trip() {
         ret: f64::NAN,
         length: 2,
         gate_noise: String::new(),
+        challenge: String::new(),
+        violations: 1,
     };
     assert_eq!(
         csv_text(&[row]),
-        "sigma,greedy,episode,return,length,gate_noise\n1000000000000000.0,false,3,NaN,2,\n"
+        "sigma,greedy,episode,return,length,gate_noise,challenge,violations\n1000000000000000.0,false,3,NaN,2,,,1\n"
     );
 }
 
@@ -90,7 +95,16 @@ fn older_files_without_the_newer_columns_still_read() {
     let old: Vec<&str> = SUMMARY_COLUMNS
         .iter()
         .copied()
-        .filter(|c| *c != "gate_noise" && *c != "baseline_params")
+        .filter(|c| {
+            !matches!(
+                *c,
+                "gate_noise"
+                    | "baseline_params"
+                    | "challenge"
+                    | "violation_rate"
+                    | "episodes_with_violation"
+            )
+        })
         .collect();
     let line = "cartpole__mlp-64__s0__n0,cartpole,mlp-64,0,0.0,0.02,500,false,460.456,99.65231589882885,0.81,460.456,4610,400,164218,479.3";
     let rows: Vec<SummaryRow> = parse_csv(&format!("{}\n{line}\n", old.join(",")), "old").unwrap();

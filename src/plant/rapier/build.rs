@@ -286,6 +286,7 @@ impl RapierPlant {
             shapes,
             rest_on,
             pristine: None,
+            pending: Vec::new(),
         };
         plant.sync_kinematics();
         plant.pristine = Some(Box::new(plant.snapshot()));

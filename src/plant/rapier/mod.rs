@@ -135,6 +135,8 @@ pub struct RapierPlant {
     rest_on: Vec<(usize, usize)>,
     /// The world as built, before any step: every reset starts from it.
     pristine: Option<Box<Snapshot>>,
+    /// External disturbance wrenches for the next step only.
+    pending: Vec<crate::noise::disturbance::Wrench>,
 }
 
 /// Everything in a rapier world that a step reads and writes besides the
@@ -243,6 +245,7 @@ impl RapierPlant {
     /// episode would depend (by up to 1e-3 on ball-beam) on the episodes run
     /// before it, and `reset(seed)` would not reproduce an episode.
     pub fn reset(&mut self, state: &[f64]) {
+        self.pending.clear();
         if let Some(p) = self.pristine.take() {
             self.restore(&p);
             self.pristine = Some(p);
@@ -333,6 +336,18 @@ impl RapierPlant {
             rb.reset_forces(false);
             rb.reset_torques(false);
         }
+        for w in self.pending.drain(..) {
+            let rb = &mut self.bodies[self.body_handles[w.body]];
+            let f = Vector::new(w.force[0] as f32, w.force[1] as f32);
+            match w.point {
+                Some(p) => {
+                    let at = rb.position().transform_point(v2(p));
+                    rb.add_force_at_point(f, at, true);
+                }
+                None => rb.add_force(f, true),
+            }
+            rb.add_torque(w.torque as f32, true);
+        }
         for (target, level) in self.actuators.iter().zip(levels) {
             let u = *level as f32;
             match *target {
@@ -396,6 +411,11 @@ impl RapierPlant {
             let v = &mut m.generalized_velocity_mut()[dof];
             *v = v.clamp(-*max as f32, *max as f32);
         }
+    }
+
+    /// Queues an external force/torque (a disturbance) for the next [`RapierPlant::step`].
+    pub fn push(&mut self, wrench: &crate::noise::disturbance::Wrench) {
+        self.pending.push(*wrench);
     }
 
     /// World pose `(x, y, angle)` of every body, in `[[bodies]]` order.

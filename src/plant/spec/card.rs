@@ -56,6 +56,29 @@ impl PlantSpec {
         for (i, o) in m.observations.iter().enumerate() {
             let _ = writeln!(out, "  {i}  {}", o.name);
         }
+        let bodies: Vec<&str> = m.bodies.iter().map(|b| b.name.as_str()).collect();
+        let _ = writeln!(out, "Bodies (--disturb, --perturb): {}", bodies.join(", "));
+        if !m.constraints.is_empty() {
+            let _ = writeln!(out, "Safety constraints (counted in evaluation):");
+            for c in &m.constraints {
+                let _ = writeln!(out, "  {}", c.name);
+            }
+        }
+        if !m.levels.is_empty() {
+            let _ = writeln!(out, "Difficulty levels (--level):");
+            for (name, cfg) in &m.levels {
+                let _ = writeln!(
+                    out,
+                    "  {name:<7} {} faults, {} disturbances, {} perturbations{}",
+                    cfg.faults.len(),
+                    cfg.disturbances.len(),
+                    cfg.perturbations.len(),
+                    cfg.obs_noise
+                        .as_ref()
+                        .map_or_else(String::new, |v| format!(", obs noise {v:?}"))
+                );
+            }
+        }
         out
     }
 }

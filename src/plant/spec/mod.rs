@@ -89,6 +89,14 @@ impl PlantSpec {
     pub fn model(&self) -> &PlantModel {
         &self.model
     }
+    /// The same plant with a changed model (model mismatch, see
+    /// [`crate::plant::perturb`]); `text` and the card stay the file's.
+    pub fn with_model(&self, model: PlantModel) -> PlantSpec {
+        PlantSpec {
+            model,
+            ..self.clone()
+        }
+    }
     /// Plant name.
     pub fn name(&self) -> &str {
         &self.model.name

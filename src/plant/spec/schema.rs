@@ -271,9 +271,12 @@ pub struct TerminationSpec {
     /// A state variable …
     #[serde(default)]
     pub state: Option<Spanned<String>>,
-    /// … or a point on a body: `body` + `point` (body frame) + `axis` ("x" or "y").
+    /// … or a point on a body: `body` + `point` (body frame) + `axis` ("x" or "y") …
     #[serde(default)]
     pub body: Option<Spanned<String>>,
+    /// … or (constraints only) an actuator's rate of change: |u_t − u_{t−1}| per step.
+    #[serde(default)]
+    pub actuator_rate: Option<Spanned<String>>,
     /// Point in the body frame.
     #[serde(default)]
     pub point: [f64; 2],
@@ -318,9 +321,18 @@ pub struct PlantFile {
     /// Termination conditions (any one ends the episode).
     #[serde(default)]
     pub termination: Vec<TerminationSpec>,
+    /// Safety constraints g(x) ≤ 0 (`[[constraint]]`): the same signals and
+    /// bounds as a termination (plus actuator rates), counted at every step
+    /// in evaluation without ending the episode.
+    #[serde(default)]
+    pub constraint: Vec<TerminationSpec>,
     /// Reward.
     pub reward: RewardSpec,
     /// Defaults for `cpsbench train` on this plant (`[defaults.train]`).
     #[serde(default)]
     pub defaults: Option<toml::Table>,
+    /// Difficulty levels (`[levels.easy]`, …): noise, faults, disturbances and
+    /// perturbations in `config.json`'s noise schema.
+    #[serde(default)]
+    pub levels: toml::Table,
 }

@@ -8,6 +8,7 @@
 //! | `efficiency`       | Fig. 5 | bars: trained parameters (policy + critic), training time, ms per 1,000 env steps, VQC circuit executions (adjoint, parameter shift) |
 //! | `profile`          | —      | performance profile: fraction of evaluation episodes with return ≥ τ |
 //! | `hardware_noise`   | —      | VQC return vs hardware-noise level, beside the classical return vs σ (matrices with `eval_gate_noise`) |
+//! | `robustness_<plant>_<sweep>` | — | evaluation return vs a swept physical parameter, per agent (matrices with `[[sweeps]]`) |
 //!
 //! With several plants every stem gets a `_<plant>` suffix. Text is drawn with
 //! DejaVu Sans embedded in the binary (`assets/fonts/`), so PNGs render the
@@ -23,6 +24,7 @@ mod hardware;
 mod learning_curves;
 mod noise_robustness;
 mod profile;
+mod robustness;
 mod style;
 
 use std::path::{Path, PathBuf};
@@ -184,6 +186,26 @@ pub fn write_hardware_plot(
     let draw_svg = |root: &DrawingArea<SVGBackend, Shift>| {
         root.fill(&WHITE).map_err(pe)?;
         hardware::draw(plant, root)
+    };
+    render_with(out, stem, draw_png, draw_svg)
+}
+
+/// Writes the robustness figure of one perturbation sweep as `out/stem.png` and `.svg`.
+pub fn write_robustness_plot(
+    plant: &str,
+    sweep: &crate::report::challenges::SweepCurve,
+    nominal: Option<f64>,
+    out: &Path,
+    stem: &str,
+) -> anyhow::Result<[PathBuf; 2]> {
+    style::ensure_font()?;
+    let draw_png = |root: &DrawingArea<BitMapBackend, Shift>| {
+        root.fill(&WHITE).map_err(pe)?;
+        robustness::draw(plant, sweep, nominal, root)
+    };
+    let draw_svg = |root: &DrawingArea<SVGBackend, Shift>| {
+        root.fill(&WHITE).map_err(pe)?;
+        robustness::draw(plant, sweep, nominal, root)
     };
     render_with(out, stem, draw_png, draw_svg)
 }

@@ -7,6 +7,7 @@
 //! always reported the same way.
 
 mod finite;
+mod levels;
 mod mechanics;
 mod signals;
 
@@ -81,14 +82,15 @@ pub(super) fn validate(f: &PlantFile, source: &str, text: &str) -> Result<PlantM
     let actions = cx.actions(f, &actuators)?;
     let states = cx.states(f, &bodies, &joints)?;
     let observations = cx.observations(f, &states)?;
-    let terminations = cx.terminations(f, &bodies, &states)?;
+    let terminations = cx.terminations(&f.termination, false, &bodies, &states, &actuators)?;
+    let constraints = cx.terminations(&f.constraint, true, &bodies, &states, &actuators)?;
     cx.reward(&f.reward, states.len(), actuators.len())?;
     let noop_action = actions
         .iter()
         .position(|a| a.levels.iter().all(|x| *x == 0.0))
         .unwrap_or(0);
     let p = &f.plant;
-    Ok(PlantModel {
+    let mut model = PlantModel {
         name: p.name.clone(),
         summary: p.summary.clone(),
         id: cx.plant_id(p)?,
@@ -106,6 +108,7 @@ pub(super) fn validate(f: &PlantFile, source: &str, text: &str) -> Result<PlantM
         states,
         observations,
         terminations,
+        constraints,
         reward: f.reward.clone(),
         train_defaults: f
             .defaults
@@ -113,7 +116,10 @@ pub(super) fn validate(f: &PlantFile, source: &str, text: &str) -> Result<PlantM
             .and_then(|d| d.get("train"))
             .and_then(|t| t.as_table())
             .cloned(),
-    })
+        levels: Vec::new(),
+    };
+    model.levels = cx.levels(&f.levels, &model)?;
+    Ok(model)
 }
 
 impl Ctx<'_> {

@@ -3,10 +3,10 @@
 
 use super::Ctx;
 use crate::plant::model::{
-    Body, Joint, ObsFn, Observation, Quantity, Signal, State, StateSource, Termination,
+    Actuator, Body, Joint, ObsFn, Observation, Quantity, Signal, State, StateSource, Termination,
 };
 use crate::plant::spec::SpecError;
-use crate::plant::spec::schema::PlantFile;
+use crate::plant::spec::schema::{PlantFile, TerminationSpec};
 
 impl Ctx<'_> {
     /// `[[state]]`: at least one; each reads exactly one joint (position,
@@ -172,29 +172,57 @@ impl Ctx<'_> {
 
     /// `[[termination]]`: each tests exactly one declared state, or one world
     /// axis of a point on a declared body; bounds combined into `[low, high]`.
+    /// `[[termination]]` (`constraints = false`) or `[[constraint]]` entries.
     pub(super) fn terminations(
         &self,
-        f: &PlantFile,
+        list: &[TerminationSpec],
+        constraints: bool,
         bodies: &[Body],
         states: &[State],
+        actuators: &[Actuator],
     ) -> Result<Vec<Termination>, SpecError> {
+        let what = if constraints {
+            "constraint"
+        } else {
+            "termination"
+        };
         let body_names: Vec<String> = bodies.iter().map(|b| b.name.clone()).collect();
         let mut out = Vec::new();
-        for t in &f.termination {
-            let signal = match (&t.state, &t.body) {
-                (Some(s), None) => {
+        for t in list {
+            let signal = match (&t.state, &t.body, &t.actuator_rate) {
+                (None, None, Some(a)) if constraints => {
+                    let Some(i) = actuators.iter().position(|x| &x.name == a.get_ref()) else {
+                        let names: Vec<&str> = actuators.iter().map(|x| x.name.as_str()).collect();
+                        return Err(self.err(
+                            a.span(),
+                            format!(
+                                "constraint refers to actuator `{}`, which is not declared (actuators: {})",
+                                a.get_ref(),
+                                names.join(", ")
+                            ),
+                        ));
+                    };
+                    Signal::ActuatorRate(i)
+                }
+                (_, _, Some(a)) if !constraints => {
+                    return Err(self.err(
+                        a.span(),
+                        "`actuator_rate` belongs to a `[[constraint]]`; a termination tests a state or a body point",
+                    ));
+                }
+                (Some(s), None, None) => {
                     let Some(i) = states.iter().position(|x| &x.name == s.get_ref()) else {
                         return Err(self.err(
                             s.span(),
                             format!(
-                                "termination refers to state `{}`, which is not declared",
+                                "{what} refers to state `{}`, which is not declared",
                                 s.get_ref()
                             ),
                         ));
                     };
                     Signal::State(i)
                 }
-                (None, Some(b)) => {
+                (None, Some(b), None) => {
                     let body = self.body_index(&body_names, b)?;
                     let axis = match t.axis.as_deref() {
                         Some("x") => 0,
@@ -202,7 +230,7 @@ impl Ctx<'_> {
                         _ => {
                             return Err(self.err(
                                 b.span(),
-                                "a body termination needs `axis = \"x\"` or `\"y\"`",
+                                format!("a body {what} needs `axis = \"x\"` or `\"y\"`"),
                             ));
                         }
                     };
@@ -216,19 +244,29 @@ impl Ctx<'_> {
                     return Err(self.at_line(
                         1,
                         format!(
-                            "termination `{}` needs exactly one of `state` or `body`",
-                            t.name
+                            "{what} `{}` needs exactly one of {}",
+                            t.name,
+                            if constraints {
+                                "`state`, `body` or `actuator_rate`"
+                            } else {
+                                "`state` or `body`"
+                            }
                         ),
                     ));
                 }
             };
             if t.min.is_none() && t.max.is_none() && t.abs_max.is_none() {
-                let span = t.state.as_ref().or(t.body.as_ref()).map(|s| s.span());
+                let span = t
+                    .state
+                    .as_ref()
+                    .or(t.body.as_ref())
+                    .or(t.actuator_rate.as_ref())
+                    .map(|s| s.span());
                 let line = span.map_or(1, |s| crate::plant::spec::line_of(self.text, s.start));
                 return Err(self.at_line(
                     line,
                     format!(
-                        "termination `{}` has no bound: give `min`, `max` or `abs_max` (without one it never fires)",
+                        "{what} `{}` has no bound: give `min`, `max` or `abs_max` (without one it never fires)",
                         t.name
                     ),
                 ));
