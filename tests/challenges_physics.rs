@@ -264,16 +264,10 @@ fn every_perturbation_kind_is_the_plant_file_edited_the_same_way() {
                 ),
             ],
         ),
-        (r#"{param = "bodies.cart.friction", value = 0.0}"#, vec![]),
     ];
     for (table, edits) in cases {
         let p = trajectory(cartpole(), &perturbed(&[table]), 9);
         let base = trajectory(cartpole(), &none, 9);
-        if edits.is_empty() {
-            // A contact-free cart-pole: friction has nothing to act on.
-            assert_eq!(p, base, "{table}");
-            continue;
-        }
         let e = trajectory(edited(&edits), &none, 9);
         assert_ne!(p, base, "{table} changed nothing");
         let worst = p
@@ -436,4 +430,52 @@ fn perturbed_reference_backend_replays_gymnasium_with_the_same_parameters() {
     );
     assert!(one_step < 1e-12, "one-step {one_step}");
     assert!(whole < 1e-6, "whole episodes {whole}");
+}
+
+#[test]
+fn schedules_move_the_parameter_from_episode_to_episode_of_one_env() {
+    let cfg =
+        perturbed(&[r#"{param = "gravity", dist = "drift", start = 9.8, rate = -0.2, low = 9.0}"#]);
+    let mut env = Env::new(cartpole(), Backend::Reference, &cfg).unwrap();
+    let mut g = Vec::new();
+    for e in 0..6 {
+        // Whatever the episode seeds, the schedule follows the episode count.
+        env.reset(100 + 7 * e);
+        g.push(-env.episode_model().gravity[1]);
+    }
+    let want = [9.8, 9.6, 9.4, 9.2, 9.0, 9.0];
+    for (a, b) in g.iter().zip(want) {
+        assert!((a - b).abs() < 1e-12, "{g:?}");
+    }
+    // The reference backend integrates with the scheduled gravity: a pole
+    // released from rest at the same tilt falls faster under more gravity.
+    let fall = |e: usize| {
+        let mut env = Env::new(cartpole(), Backend::Reference, &cfg).unwrap();
+        for _ in 0..e {
+            env.reset(0);
+        }
+        env.reset_to(&[0.0, 0.0, 0.1, 0.0], 0).unwrap();
+        env.step(0).unwrap();
+        env.step(1).unwrap();
+        env.true_state()[3]
+    };
+    assert!(fall(0) > fall(3), "θ̇ {} vs {}", fall(0), fall(3));
+}
+
+#[test]
+fn a_friction_perturbation_is_the_ball_beam_file_edited() {
+    let bb = Arc::new(spec::resolve("ball-beam").unwrap());
+    let text = bb.text.clone();
+    let (head, tail) = text.split_once("name = \"ball\"").unwrap();
+    let edited = format!(
+        "{head}name = \"ball\"{}",
+        tail.replacen("friction = 1.0", "friction = 0.05", 1)
+    );
+    let edited = Arc::new(PlantSpec::parse(&edited, "ball-beam, slippery ball").unwrap());
+    let cfg = perturbed(&[r#"{param = "bodies.ball.friction", value = 0.05}"#]);
+    let p = trajectory(bb.clone(), &cfg, 4);
+    let e = trajectory(edited, &NoiseConfig::default(), 4);
+    let base = trajectory(bb, &NoiseConfig::default(), 4);
+    assert_eq!(p, e);
+    assert_ne!(p, base, "a slippery ball rolls differently");
 }

@@ -273,3 +273,84 @@ fn eval_recordings_replay_exactly_the_scored_episodes() {
             .any(|(_, c)| c.entity_path().to_string() == "/plant/pole" && !c.is_static())
     );
 }
+
+/// Faults and disturbances show in a recording: the applied actuator level
+/// (`actuator/<name>`, here halved by a loss of effectiveness from step 10),
+/// the constraint flag, and one disturbance arrow per active force.
+#[test]
+fn faults_disturbances_and_violations_are_recorded() {
+    use cpsbench::noise::parse_inline;
+    let spec = Arc::new(spec::resolve("cartpole").unwrap());
+    let noise = NoiseConfig {
+        faults: vec![
+            parse_inline(
+                r#"{kind = "loss-of-effectiveness", value = 0.5, onset = 10}"#,
+                "f",
+            )
+            .unwrap(),
+        ],
+        disturbances: vec![
+            parse_inline(
+                r#"{kind = "white-noise", body = "pole", force = [0.3, 0.0]}"#,
+                "d",
+            )
+            .unwrap(),
+            parse_inline(
+                r#"{kind = "step", body = "cart", onset = 5, force = [1.0, 0.0]}"#,
+                "d",
+            )
+            .unwrap(),
+        ],
+        ..Default::default()
+    };
+    let mut env = Env::new(spec.clone(), Backend::Rapier, &noise).unwrap();
+    let mut actor = RandomActor::new(cpsbench::rng::stream(5, "random-policy"), 2);
+    let mut rec = Recorder::new(&spec, Backend::Rapier, &RecordMeta::default()).unwrap();
+    let res = run_episode(
+        &mut env,
+        &mut actor,
+        Start::State(&[0.0, 0.0, 0.01, 0.0], 2),
+        &mut rec,
+    )
+    .unwrap();
+    assert!(res.length > 12, "{} steps", res.length);
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("faults.rrd");
+    rec.save(&file).unwrap();
+    let chunks = decode(&file);
+    let levels = series(&chunks, "/actuator/cart_force");
+    for t in 1..=res.length {
+        // Row t is the command of step t - 1.
+        let want = if t > 10 { 5.0 } else { 10.0 };
+        assert_eq!(levels[&(t as i64)].abs(), want, "step {t}");
+    }
+    let violated = series(&chunks, "/constraint/violated");
+    assert_eq!(violated.len(), res.length + 1);
+    assert!(
+        violated
+            .values()
+            .all(|v| v.is_nan() || *v == 0.0 || *v == 1.0)
+    );
+    let arrows: Vec<&Chunk> = chunks
+        .iter()
+        .filter(|(k, c)| {
+            *k == StoreKind::Recording && c.entity_path().to_string() == "/plant/disturbances"
+        })
+        .map(|(_, c)| c)
+        .collect();
+    assert!(!arrows.is_empty(), "no disturbance arrows");
+    let id = rerun::archetypes::Arrows2D::descriptor_vectors().component;
+    let per_frame: Vec<usize> = arrows
+        .iter()
+        .flat_map(|c| {
+            c.iter_component::<rerun::components::Vector2D>(id)
+                .map(|v| v.len())
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    assert_eq!(per_frame.len(), res.length + 1);
+    // Frame 0 is the reset; frames 1..=5 follow steps 0..4 (white noise only), then both.
+    assert_eq!(per_frame[0], 0);
+    assert!(per_frame[1..=5].iter().all(|n| *n == 1), "{per_frame:?}");
+    assert!(per_frame[6..].iter().all(|n| *n == 2), "{per_frame:?}");
+}

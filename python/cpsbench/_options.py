@@ -18,8 +18,19 @@ VECTOR_OPTIONS = ("process_noise", "obs_noise", "quantization")
 SCALAR_OPTIONS = ("sigma", "sensor_dropout", "actuator_dropout", "actuator_saturation")
 #: Options whose value is a whole number of steps.
 INTEGER_OPTIONS = ("sensor_delay",)
+#: Options whose value is a list of tables (dicts), as `--fault`, `--disturb`
+#: and `--perturb` take them: the fault taxonomy, physical disturbances and
+#: model mismatch (see the README's "CPS challenges").
+TABLE_OPTIONS = ("faults", "disturbances", "perturbations")
 #: Every noise and fault option, for error messages and documentation.
-NOISE_OPTIONS = (*VECTOR_OPTIONS, *SCALAR_OPTIONS, *INTEGER_OPTIONS, "dropout_fallback")
+NOISE_OPTIONS = (
+    *VECTOR_OPTIONS,
+    *SCALAR_OPTIONS,
+    *INTEGER_OPTIONS,
+    *TABLE_OPTIONS,
+    "dropout_fallback",
+    "level",
+)
 
 
 def _number(name: str, v: Any) -> float:
@@ -56,6 +67,15 @@ def noise_json(options: dict[str, Any]) -> str:
             out[name] = _number(name, v)
         elif name in INTEGER_OPTIONS:
             out[name] = whole(name, v, 0)
+        elif name in TABLE_OPTIONS:
+            tables = [v] if isinstance(v, dict) else list(v)
+            if not all(isinstance(t, dict) for t in tables):
+                raise TypeError(f"{name}: expected a dict or a list of dicts, got {v!r}")
+            out[name] = tables
+        elif name == "level":
+            if not isinstance(v, str):
+                raise TypeError(f"level: expected a level name (str), got {v!r}")
+            out[name] = v
         else:  # dropout_fallback
             if v not in ("noop", "last"):
                 raise ValueError(f'{name}: expected "noop" or "last", got {v!r}')

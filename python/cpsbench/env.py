@@ -109,6 +109,7 @@ class CpsbenchEnv(gym.Env):
             "applied_action": self._native.applied_action(),
             "levels": self._native.levels(),
             "t": self._native.t(),
+            "violated": self._native.violated(),
         }
         if seed is not None:
             info["episode_seed"] = seed

@@ -167,6 +167,7 @@ impl NativeEnv {
                     terminated: st.terminated,
                     truncated: st.truncated,
                     diverged: st.diverged,
+                    violated: st.violated,
                 },
             );
             if st.terminated || st.truncated {
@@ -196,6 +197,11 @@ impl NativeEnv {
     /// Actuator levels applied at the last step.
     fn levels<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         self.env.last_levels().to_vec().into_pyarray(py)
+    }
+
+    /// Whether the last step broke a safety constraint of the plant.
+    fn violated(&self) -> bool {
+        self.env.last_violated()
     }
 
     /// Steps taken in the current episode.

@@ -100,7 +100,39 @@ def test_info_has_the_true_state_and_the_applied_action_after_faults():
     # Every command is dropped; CartPole has no zero-force action, so the
     # fallback is action 0 (push left).
     assert info["applied_action"] == 0 and info["levels"][0] == -10.0
-    assert info["t"] == 1 and info["diverged"] is False
+    assert info["t"] == 1 and info["diverged"] is False and info["violated"] is False
+
+
+def test_faults_disturbances_perturbations_and_levels_are_options():
+    bias = {"kind": "sensor-bias", "obs": "theta", "value": 0.02, "onset": 3}
+    env = cpsbench.make("cartpole", backend="reference", faults=[bias])
+    obs, info = env.reset(seed=4)
+    for t in range(1, 8):
+        obs, _, term, trunc, info = env.step(t % 2)
+        # The observation is float32; the bias is exact before the cast.
+        want = info["state"][2] + (0.02 if t >= 3 else 0.0)
+        assert obs[2] == np.float32(want), t
+    kicked = cpsbench.make(
+        "cartpole",
+        disturbances=[{"kind": "impulse", "body": "pole", "at": 0, "impulse": [0.5, 0.0]}],
+        perturbations={"param": "bodies.pole.mass", "dist": "uniform", "low": 0.05, "high": 0.3},
+    )
+    calm = cpsbench.make("cartpole")
+    for e in (kicked, calm):
+        e.reset(seed=1, options={"state": [0.0, 0.0, 0.0, 0.0]})
+    _, _, _, _, ki = kicked.step(0)
+    _, _, _, _, ci = calm.step(0)
+    assert ki["state"][3] > ci["state"][3] + 0.5, (ki["state"], ci["state"])
+    hard = cpsbench.make("cartpole", level="hard")
+    hard.reset(seed=0)
+    hard.step(0)
+    # A value-changing sensor fault widens the space it can push a reading out of.
+    biased = cpsbench.make("pendulum", level="hard", faults={"kind": "sensor-bias", "value": 2.0})
+    assert (biased.observation_space.high >= np.finfo(np.float32).max).all()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(biased, skip_render_check=True)
+    assert [str(w.message) for w in caught] == []
 
 
 def test_reset_from_a_given_state():
@@ -146,6 +178,13 @@ def test_a_user_plant_file_by_path(tmp_path):
         ({"horizon": 10**12}, "horizon"),
         ({"noize": 0.1}, "unknown option 'noize'"),
         ({"backend": "mujoco"}, "backend: `mujoco` is not a backend"),
+        ({"level": "brutal"}, "unknown level `brutal`"),
+        ({"level": 3}, "level: expected a level name"),
+        ({"faults": [{"kind": "sensor-bais"}]}, "unknown variant `sensor-bais`"),
+        ({"faults": ["sensor-bias"]}, "faults: expected a dict"),
+        ({"faults": {"kind": "sensor-bias", "obs": "angle", "value": 1.0}}, "unknown observation `angle`"),
+        ({"disturbances": {"kind": "impulse", "body": "wheel", "impulse": [1.0, 0.0]}}, "unknown body `wheel`"),
+        ({"perturbations": {"param": "bodies.pole.mass", "value": -1.0}}, "must be > 0"),
     ],
 )
 def test_bad_options_are_clear_errors(kwargs, match):

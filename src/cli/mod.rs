@@ -127,7 +127,9 @@ pub struct FaultArgs {
     /// bodies.NAME.friction, joints.NAME.damping, actuators.NAME.strength (force factor) or
     /// gravity; then value = V (fixed), scale = K (factor on the declared value), or
     /// dist = "uniform" (low, high) / "normal" (mean, std; clipped to low/high) drawn per
-    /// episode. E.g. '{param = "bodies.pole.mass", dist = "uniform", low = 0.05, high = 0.3}'.
+    /// episode, or a schedule across episodes: dist = "drift" (start, rate), "cyclic" (start,
+    /// amplitude, period) or "random-walk" (start, std), clipped to low/high.
+    /// E.g. '{param = "bodies.pole.mass", dist = "uniform", low = 0.05, high = 0.3}'.
     #[arg(long = "perturb", value_name = "TABLE")]
     pub perturb: Vec<String>,
     /// A difficulty level declared by the plant file (`[levels.NAME]`: easy, medium, hard; see

@@ -112,6 +112,10 @@ pub(super) fn resolve(
                 high: None,
                 mean: None,
                 std: None,
+                start: None,
+                rate: None,
+                amplitude: None,
+                period: None,
             };
             out.push(Challenge {
                 label: format!("{}={v}", s.name),

@@ -167,6 +167,8 @@ pub struct Env {
     wrenches: Vec<Wrench>,
     /// Actuator levels applied at the step before the last (actuator-rate constraints).
     prev_levels: Vec<f64>,
+    /// Whether the last step broke a safety constraint.
+    violated: bool,
     state: Vec<f64>,
     scratch: Vec<f64>,
     levels: Vec<f64>,
@@ -189,6 +191,8 @@ pub struct Env {
     strength: Vec<f64>,
     /// The perturbed plant of the current episode (`None`: the file's).
     episode_spec: Option<Arc<PlantSpec>>,
+    /// Episodes started on this environment (perturbation schedules follow it).
+    episodes: u64,
 }
 
 type Backends = (Box<dyn Dynamics>, Option<rapier::RapierPlant>);
@@ -240,9 +244,10 @@ impl Env {
         if let Some(p) = &perturber {
             p.check_backend(backend)?;
         }
-        let (built, strength, episode_spec) = match &perturber {
+        let mut perturber = perturber;
+        let (built, strength, episode_spec) = match perturber.as_mut() {
             Some(p) => {
-                let q = p.plant(0);
+                let q = p.plant(0, 0);
                 (
                     build_backend(&q.spec, backend)?,
                     q.strength,
@@ -271,6 +276,7 @@ impl Env {
             disturbances: channels.disturbances,
             wrenches: Vec::new(),
             prev_levels: vec![0.0; m.actuators.len()],
+            violated: false,
             state: vec![0.0; n],
             scratch: vec![0.0; n],
             levels: vec![0.0; m.actuators.len()],
@@ -284,6 +290,7 @@ impl Env {
             perturber,
             strength,
             episode_spec,
+            episodes: 0,
             spec,
         })
     }
@@ -332,7 +339,8 @@ impl Env {
     /// `[low, high]` of every delivered observation dimension: the plant's
     /// bounds on the noise-free reading, widened to ±∞ on each dimension that a
     /// value-changing channel touches (v_t, σ, quantisation, process noise on the
-    /// state it reads), since those can carry a reading past any bound. Delay and dropout only repeat
+    /// state it reads, a sensor fault that changes values), since those can
+    /// carry a reading past any bound. Delay and dropout only repeat
     /// readings, so they keep the bounds.
     pub fn observation_bounds(&self) -> &[[f64; 2]] {
         &self.obs_bounds
@@ -340,6 +348,10 @@ impl Env {
     /// Actuator levels applied at the last step.
     pub fn last_levels(&self) -> &[f64] {
         &self.levels
+    }
+    /// Whether the last step broke a safety constraint of the plant.
+    pub fn last_violated(&self) -> bool {
+        self.violated
     }
     /// The disturbance forces and torques applied during the last step (for drawing).
     pub fn last_wrenches(&self) -> &[Wrench] {
@@ -405,6 +417,7 @@ impl Env {
         self.process.reset(seed);
         self.disturbances.reset(seed);
         self.wrenches.clear();
+        self.violated = false;
         self.read_sensors();
         let ctx = SensorCtx {
             t: 0,
@@ -495,6 +508,7 @@ impl Env {
         std::mem::swap(&mut self.state, &mut self.scratch);
         let terminated = self.check_termination();
         let violated = self.violates();
+        self.violated = violated;
         let reward = self.spec.model().reward.settle(reward, terminated);
 
         self.read_sensors();

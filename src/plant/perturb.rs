@@ -195,6 +195,8 @@ fn set(m: &mut PlantModel, t: Target, v: f64, strength: &mut [f64]) {
 pub struct Perturber {
     base: Arc<PlantSpec>,
     items: Vec<(PerturbSpec, Target)>,
+    /// Per item: a random walk's state (see [`PerturbSpec::scheduled`]).
+    walks: Vec<Option<(u64, f64, crate::rng::Rng)>>,
 }
 
 /// A perturbed plant: the spec both backends build from, and the factor on
@@ -243,10 +245,14 @@ impl Perturber {
             if let Some(v) = s.low {
                 check(v, "`low`")?;
             }
+            if let Some(v) = s.start {
+                check(v, "`start`")?;
+            }
             items.push((s.clone(), t));
         }
         Ok(Some(Perturber {
             base: base.clone(),
+            walks: vec![None; items.len()],
             items,
         }))
     }
@@ -261,15 +267,16 @@ impl Perturber {
         self.items.iter().any(|(s, _)| s.is_random())
     }
 
-    /// The plant for an episode started with `seed`.
-    pub fn plant(&self, seed: u64) -> Perturbed {
+    /// The plant for episode `episode` (counted by the environment) started with `seed`.
+    pub fn plant(&mut self, seed: u64, episode: u64) -> Perturbed {
         let mut m = self.base.model().clone();
         let mut strength = vec![1.0; m.actuators.len()];
         for (i, (s, t)) in self.items.iter().enumerate() {
             let mut rng = perturbation::stream(seed, i);
-            let v = match s.sample(&mut rng) {
-                Setting::Value(v) => v,
-                Setting::Scale(k) => k * nominal(&m, *t),
+            let v = match (s.is_schedule(), s.sample(&mut rng)) {
+                (true, _) => s.scheduled(episode, &mut self.walks[i], i),
+                (false, Setting::Value(v)) => v,
+                (false, Setting::Scale(k)) => k * nominal(&m, *t),
             };
             // A normal draw can leave the domain: keep it physical.
             let (lo, strict) = domain(*t);

@@ -25,13 +25,16 @@ impl Env {
         }
     }
 
-    /// Draws this episode's plant (random perturbations only) and rebuilds
-    /// the backend from it; a fixed perturbation was built once in [`Env::new`].
+    /// Draws this episode's plant (random or scheduled perturbations only)
+    /// and rebuilds the backend from it; a fixed perturbation was built once
+    /// in [`Env::new`]. Counts the episode (schedules follow the count).
     pub(super) fn perturb_for(&mut self, seed: u64) {
-        let Some(p) = self.perturber.as_ref().filter(|p| p.is_random()) else {
+        let episode = self.episodes;
+        self.episodes += 1;
+        let Some(p) = self.perturber.as_mut().filter(|p| p.is_random()) else {
             return;
         };
-        let q = p.plant(seed);
+        let q = p.plant(seed, episode);
         // The structure is the validated plant's; only numbers changed, so a
         // build that succeeded in `Env::new` succeeds here.
         if let Ok((dynamics, kinematics)) = build_backend(&q.spec, self.backend) {

@@ -26,11 +26,36 @@ pub(super) fn observation_bounds(m: &PlantModel, noise: &NoiseConfig) -> Vec<[f6
         Some(v) => m.states.iter().zip(v).map(|(_, x)| *x > 0.0).collect(),
         None => m.states.iter().map(|s| s.process_noise > 0.0).collect(),
     };
+    // Sensor faults that change values (not only repeat them) can carry a
+    // reading past its bound too; delays, packet loss and held dropouts repeat.
+    let mut faulted = vec![false; k];
+    for f in &noise.faults {
+        use crate::noise::FaultKind::*;
+        use crate::noise::fault::LossFallback;
+        let changes = match f.kind {
+            SensorBias | SensorDrift | SensorGain | SensorNoise => true,
+            SensorStuck => f.value.is_some(),
+            SensorDropout => f.fallback != Some(LossFallback::Hold),
+            _ => false,
+        };
+        if changes {
+            for (i, o) in m.observations.iter().enumerate() {
+                if f.obs.as_ref().is_none_or(|n| *n == o.name) {
+                    faulted[i] = true;
+                }
+            }
+        }
+    }
     m.observations
         .iter()
         .enumerate()
         .map(|(i, o)| {
-            if noise.sigma > 0.0 || obs_noise[i] > 0.0 || quant[i] > 0.0 || kicked[o.state] {
+            if noise.sigma > 0.0
+                || obs_noise[i] > 0.0
+                || quant[i] > 0.0
+                || kicked[o.state]
+                || faulted[i]
+            {
                 [f64::NEG_INFINITY, f64::INFINITY]
             } else {
                 o.bounds

@@ -3,6 +3,7 @@
 //! queued ([`queue`]) and sent to the store in one chunk per entity when the
 //! recording is finished ([`send`]).
 
+mod cps;
 mod queue;
 mod send;
 
@@ -40,6 +41,13 @@ pub(crate) struct Frames {
     pub(super) rewards: Vec<f64>,
     pub(super) returns: Vec<f64>,
     pub(super) ret: f64,
+    /// steps × actuators: the levels the plant received (after the actuator faults).
+    pub(super) levels: Vec<f64>,
+    /// One per step: 1 if it broke a safety constraint, else 0.
+    pub(super) violated: Vec<f64>,
+    /// Per frame: the disturbance forces of the step that led to it, as
+    /// (world point, force in N).
+    pub(super) arrows: Vec<Vec<([f64; 2], [f64; 2])>>,
 }
 
 impl Frames {
@@ -58,6 +66,13 @@ impl Frames {
 /// Use it directly for custom loops: [`Recorder::begin_episode`], one
 /// [`Recorder::step`] after the reset and after every env step, then
 /// [`Recorder::end_episode`]; finally [`Recorder::save`].
+///
+/// Besides the plant, true vs observed state (sensor faults show as the two
+/// apart), actions, rewards and π, a recording holds the actuator levels the
+/// plant received (`actuator/<name>`: actuator faults show against the
+/// action), `constraint/violated` (1 on a step that broke a safety
+/// constraint) and the disturbance forces as arrows on their bodies
+/// (`plant/disturbances`).
 pub struct Recorder {
     store: Store,
     app_id: &'static str,
@@ -80,6 +95,22 @@ pub struct Recorder {
     bounds: Bounds,
     episodes_done: usize,
     queued: Queued,
+}
+
+/// The disturbance wrenches of the last step as (world point, force) arrows.
+fn disturbance_arrows(env: &mut Env) -> Vec<([f64; 2], [f64; 2])> {
+    let wrenches = env.last_wrenches().to_vec();
+    if wrenches.is_empty() {
+        return Vec::new();
+    }
+    let poses = env.body_poses();
+    wrenches
+        .iter()
+        .map(|w| {
+            let at = super::scene::to_world(poses[w.body], w.point.unwrap_or([0.0, 0.0]));
+            (at, w.force)
+        })
+        .collect()
 }
 
 impl Recorder {
@@ -217,8 +248,12 @@ impl Recorder {
         debug_assert_eq!(poses.len(), self.n_bodies);
         f.poses.extend_from_slice(poses);
         let Some(a) = action else {
+            f.arrows.push(Vec::new());
             return;
         };
+        f.arrows.push(disturbance_arrows(env));
+        f.levels.extend_from_slice(env.last_levels());
+        f.violated.push(f64::from(u8::from(env.last_violated())));
         f.actions.push(a as f64);
         f.rewards.push(reward);
         f.ret += reward;

@@ -52,6 +52,12 @@ pub(super) struct Queued {
     pub(super) returns: Vec<f64>,
     pub(super) probs: Vec<f64>,
     pub(super) readout: Vec<Vec<f64>>,
+    /// (acted rows) × actuators.
+    pub(super) levels: Vec<f64>,
+    /// One per acted row.
+    pub(super) violated: Vec<f64>,
+    /// One list per plant frame.
+    pub(super) arrows: Vec<Vec<([f64; 2], [f64; 2])>>,
     /// One summary per episode, for the `episodes` property.
     pub(super) summaries: Vec<[String; 9]>,
     /// Text log lines: (time, text, level).
@@ -96,6 +102,12 @@ impl Recorder {
         q.returns.extend_from_slice(&f.returns);
         q.probs.extend_from_slice(&f.probs);
         q.readout.extend(f.readout.iter().cloned());
+        q.levels.extend_from_slice(&f.levels);
+        q.violated.extend_from_slice(&f.violated);
+        q.arrows.extend(f.arrows.iter().cloned());
+        let na = self.spec.model().actuators.len();
+        q.levels.extend(std::iter::repeat_n(f64::NAN, na));
+        q.violated.push(f64::NAN);
         q.acted.push(gap, e);
         q.actions.push(f64::NAN);
         q.rewards.push(f64::NAN);

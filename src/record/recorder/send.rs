@@ -116,6 +116,9 @@ impl Recorder {
             }
         }
 
+        self.send_cps(&plant_t, &acted_t)?;
+        let (q, rec) = (&self.queued, &mut self.store);
+
         // Every episode's summary in one property (one chunk).
         let fields = [
             "index",

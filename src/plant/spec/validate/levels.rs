@@ -1,7 +1,9 @@
 //! `[levels.NAME]`: each table is a noise config (the `config.json` noise
 //! schema), checked here against the plant it belongs to — observation,
-//! actuator and body names, parameter paths, onsets within the horizon — so a
-//! bad level is an error when the file is loaded, not when it is first used.
+//! actuator and body names, parameter paths, ranges — so a bad level is an
+//! error when the file is loaded, not when it is first used. Only onsets past
+//! the horizon wait until the level is used (a copy of a plant file with a
+//! shorter horizon must still load).
 
 use super::Ctx;
 use crate::noise::NoiseConfig;
@@ -41,8 +43,13 @@ impl Ctx<'_> {
             if cfg.level.is_some() {
                 return Err(fail("a level cannot name another level".into()));
             }
-            cfg.channels(&crate::plant::ports(model))
-                .map_err(|e| fail(e.to_string()))?;
+            // Onsets are checked against the horizon when the level is used:
+            // a copy of the file with a shorter horizon still loads.
+            let ports = crate::noise::PlantPorts {
+                horizon: 0,
+                ..crate::plant::ports(model)
+            };
+            cfg.channels(&ports).map_err(|e| fail(e.to_string()))?;
             for (i, p) in cfg.perturbations.iter().enumerate() {
                 perturb::resolve(model, &p.param, i).map_err(|e| fail(e.to_string()))?;
             }
