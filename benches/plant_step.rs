@@ -5,10 +5,16 @@
 //! uses); `reference` is the closed-form Gymnasium equations. Both go through
 //! the full `Env::step` (actuators, reward, termination, observation), and
 //! episodes are reset when they end, as in training.
+//!
+//! `rapier/level=hard` and `reference/level=hard-faults` price the CPS
+//! challenges: the hard level's noise, faults, forces and per-episode plant
+//! draws (the plant is rebuilt at every reset), and on the reference backend
+//! (no bodies to push) the same level's faults and perturbations only.
 
 use std::sync::Arc;
 use std::time::Duration;
 
+use cpsbench::noise::NoiseConfig;
 use cpsbench::plant::{Backend, Env, PlantSpec, spec};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 
@@ -48,6 +54,27 @@ fn bench_steps(c: &mut Criterion) {
     variants.push((
         "reference".into(),
         Env::open("cartpole", Backend::Reference).unwrap(),
+    ));
+    let cartpole = Arc::new(spec::resolve("cartpole").unwrap());
+    let hard = NoiseConfig {
+        level: Some("hard".into()),
+        ..Default::default()
+    };
+    variants.push((
+        "rapier/level=hard".into(),
+        Env::new(cartpole.clone(), Backend::Rapier, &hard).unwrap(),
+    ));
+    // The hard level without its forces (the reference backend has no bodies).
+    let levels = &cartpole.model().levels;
+    let mut hard_faults = levels
+        .iter()
+        .find(|(n, _)| n == "hard")
+        .map(|(_, c)| c.clone())
+        .unwrap();
+    hard_faults.disturbances.clear();
+    variants.push((
+        "reference/level=hard-faults".into(),
+        Env::new(cartpole.clone(), Backend::Reference, &hard_faults).unwrap(),
     ));
     for (name, mut env) in variants {
         let mut seed = 0u64;

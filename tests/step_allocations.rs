@@ -91,5 +91,55 @@ fn a_step_and_an_action_allocate_nothing_of_ours() {
             n <= 40.0,
             "{agent:?} on rapier: {n} allocations per step (was 30)"
         );
+
+        // Every fault kind at once, a perturbation drawn per episode, and
+        // constraints checked: still nothing of ours per step.
+        let faults = [
+            r#"{kind = "sensor-bias", obs = "theta", value = 0.01}"#,
+            r#"{kind = "sensor-drift", value = 0.001}"#,
+            r#"{kind = "sensor-gain", value = 1.1, probability = 0.5}"#,
+            r#"{kind = "sensor-noise", value = 0.01}"#,
+            r#"{kind = "sensor-stuck", obs = "x", onset = 5, duration = 3}"#,
+            r#"{kind = "sensor-dropout", fallback = "hold", probability = 0.1}"#,
+            r#"{kind = "sensor-delay", steps = 1, max_steps = 3}"#,
+            r#"{kind = "packet-loss", probability = 0.1}"#,
+            r#"{kind = "loss-of-effectiveness", value = 0.9}"#,
+            r#"{kind = "lock-in-place", onset = 3, duration = 2}"#,
+            r#"{kind = "hard-over", value = 10.0, onset = 7, duration = 1}"#,
+            r#"{kind = "actuator-float", probability = 0.05}"#,
+            r#"{kind = "actuator-dropout", fallback = "hold", probability = 0.1}"#,
+            r#"{kind = "actuator-saturation", value = 9.0}"#,
+            r#"{kind = "rate-limit", value = 15.0}"#,
+            r#"{kind = "actuator-delay", steps = 1, max_steps = 2}"#,
+        ];
+        let mut noise = cpsbench::noise::NoiseConfig {
+            faults: faults
+                .iter()
+                .map(|f| cpsbench::noise::parse_inline(f, "fault").unwrap())
+                .collect(),
+            perturbations: vec![
+                cpsbench::noise::parse_inline(
+                    r#"{param = "bodies.pole.mass", dist = "uniform", low = 0.05, high = 0.2}"#,
+                    "perturb",
+                )
+                .unwrap(),
+            ],
+            ..Default::default()
+        };
+        let mut env = Env::new(s.clone(), Backend::Reference, &noise).unwrap();
+        let (n, steps) = per_step(&mut env, &mut actor);
+        assert!(steps >= 5, "{agent:?} with faults: only {steps} steps");
+        assert_eq!(
+            n, 0.0,
+            "{agent:?} with every fault: {n} allocations per step"
+        );
+        // And on rapier with the hardest level's forces on the bodies too.
+        noise.level = Some("hard".into());
+        let mut env = Env::new(s.clone(), Backend::Rapier, &noise).unwrap();
+        let (n, _) = per_step(&mut env, &mut actor);
+        assert!(
+            n <= 40.0,
+            "{agent:?} on rapier, hard level: {n} allocations per step"
+        );
     }
 }
