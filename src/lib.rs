@@ -19,6 +19,7 @@
 //! - [`policy`]: the [`policy::Policy`] trait, the MLP and the VQC on our statevector simulator;
 //! - [`train`]: REINFORCE, its [`train::TrainConfig`] and the layered config resolver;
 //! - [`vector`]: a batch of envs stepped in lock-step across threads (the Python vector env);
+//! - [`control`]: classical controllers (LQR) that run wherever a policy does;
 //! - [`eval`]: the evaluation protocol; [`matrix`]: benchmark matrices; [`report`]: tables
 //!   and plots; [`record`]: Rerun recordings.
 //!
@@ -41,6 +42,7 @@
 /// change can change every number while the matrix file stays the same.
 pub const BUILD_ID: &str = env!("CPSBENCH_BUILD_ID");
 
+pub mod control;
 pub mod cost;
 pub mod episode;
 pub mod eval;

@@ -15,7 +15,8 @@ use cpsbench::train::TrainConfig;
 /// Flags of `cpsbench eval`.
 #[derive(Debug, Args)]
 pub struct EvalArgs {
-    /// A policy file written by `cpsbench train` (policy_*.safetensors), or an ONNX model
+    /// A policy file written by `cpsbench train` (policy_*.safetensors), `lqr` (the plant's LQR
+    /// controller, computed from its linearisation; needs --plant), or an ONNX model
     /// (FILE.onnx: input float32 [batch, obs_dim], output logits [batch, num_actions], or
     /// probabilities when the output's name contains `prob`; see the README).
     #[arg(long)]
@@ -172,13 +173,31 @@ pub fn open_policy(path: &std::path::Path, plant: Option<&str>) -> anyhow::Resul
     })
 }
 
+/// `--policy lqr`: the plant's LQR controller, linearised on `backend`.
+fn open_controller(plant: Option<&str>, backend: Backend) -> anyhow::Result<Opened> {
+    let plant = plant.ok_or_else(|| {
+        anyhow::anyhow!("--policy lqr is computed from a plant: pass --plant NAME")
+    })?;
+    let spec = Arc::new(spec::resolve(plant)?);
+    let lqr = cpsbench::control::lqr::Lqr::from_plant(&spec, backend)?;
+    Ok(Opened {
+        policy: Box::new(lqr),
+        spec,
+        train: None,
+    })
+}
+
 /// Runs `cpsbench eval`.
 pub fn run(a: EvalArgs) -> anyhow::Result<()> {
     let Opened {
         mut policy,
         spec,
         train: tc,
-    } = open_policy(&a.policy, a.plant.as_deref())?;
+    } = if a.policy.as_os_str() == "lqr" {
+        open_controller(a.plant.as_deref(), a.backend.unwrap_or_default())?
+    } else {
+        open_policy(&a.policy, a.plant.as_deref())?
+    };
     let hardware = a.quantum.apply(policy.as_mut())?;
     let backend = a
         .backend

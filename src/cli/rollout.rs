@@ -23,7 +23,9 @@ pub struct RolloutArgs {
     /// Dynamics: the rapier2d multibody world, or the closed-form reference equations.
     #[arg(long, default_value = "rapier", value_parser = values::backend())]
     pub backend: Backend,
-    /// Controller: `random` (uniform actions), `zero` (the no-op action, or action 0),
+    /// Controller: `random` (uniform actions), `zero` (the no-op action, or action 0), `lqr`
+    /// (LQR from the plant's linearisation at its `[control.lqr]` equilibrium, the action
+    /// nearest to its command),
     /// `scripted:FILE` (one action index per line), a trained `policy_*.safetensors` file,
     /// or an ONNX model `FILE.onnx` (input float32 [batch, obs_dim], output logits
     /// [batch, num_actions]; see the README).
@@ -216,6 +218,11 @@ fn parse_list_signed(s: &str, flag: &str) -> anyhow::Result<Vec<f64>> {
 
 /// Loads the policy named by `--policy FILE.safetensors` or `FILE.onnx`, checking it fits the plant.
 fn load_policy(name: &str, env: &Env) -> anyhow::Result<Option<Box<dyn Inference>>> {
+    if name == "lqr" {
+        // Linearised on the backend the rollout runs, at the file's equilibrium.
+        let c = cpsbench::control::lqr::Lqr::from_plant(env.spec(), env.backend())?;
+        return Ok(Some(Box::new(c)));
+    }
     let path = std::path::Path::new(name);
     if onnx::is_onnx_path(path) {
         let (plant, d, k) = (env.spec().name(), env.obs_dim(), env.num_actions());
@@ -266,7 +273,7 @@ fn make_actor<'a>(
         Ok(Box::new(ScriptedActor::from_file(f, n)?))
     } else {
         anyhow::bail!(
-            "unknown --policy `{name}`: expected random, zero, scripted:FILE, a policy .safetensors file or an ONNX model .onnx"
+            "unknown --policy `{name}`: expected random, zero, lqr, scripted:FILE, a policy .safetensors file or an ONNX model .onnx"
         )
     }
 }

@@ -33,6 +33,11 @@ pub fn run_cell(m: &Matrix, cell: &Cell, out: &Path) -> anyhow::Result<(CellResu
     if let Some(model) = &cell.onnx {
         return run_onnx_cell(m, cell, &spec, model, out);
     }
+    if let Some(c) = &cell.controller {
+        let policy = crate::control::build(c, &spec, cell.config.backend)?;
+        // A controller's gains are computed, not trained: no parameters to count.
+        return run_evaluated_cell(m, cell, &spec, (policy, 0), None, out);
+    }
     let partial = store::fresh_partial(out, &cell.key)?;
     let noise = NoiseConfig::default();
     let mut outcome = train::train(&cell.config, spec.clone(), &noise, &mut train::Quiet)?;
@@ -83,30 +88,57 @@ fn run_onnx_cell(
 ) -> anyhow::Result<(CellResult, f64, f64)> {
     let bytes = std::fs::read(model)
         .map_err(|e| anyhow::anyhow!("cannot read ONNX model {}: {e}", model.display()))?;
-    let mut policy = OnnxPolicy::from_bytes(
+    let policy = OnnxPolicy::from_bytes(
         &bytes,
         model,
         spec.name(),
         spec.obs_dim(),
         spec.num_actions(),
     )?;
+    let weights = policy.num_weights();
+    run_evaluated_cell(
+        m,
+        cell,
+        spec,
+        (Box::new(policy), weights),
+        Some(("policy_onnx.onnx", &bytes)),
+        out,
+    )
+}
+
+/// Evaluates a cell whose policy (with its `n` parameters) is not trained
+/// here (an ONNX model, a classical controller): the same files as a trained
+/// cell, with an empty `reward_log.csv` and no training time, plus `file`
+/// (name, bytes) if given (an ONNX cell keeps a copy of the model it was
+/// scored with).
+fn run_evaluated_cell(
+    m: &Matrix,
+    cell: &Cell,
+    spec: &Arc<PlantSpec>,
+    (mut policy, n): (Box<dyn Inference>, usize),
+    file: Option<(&str, &[u8])>,
+    out: &Path,
+) -> anyhow::Result<(CellResult, f64, f64)> {
     let partial = store::fresh_partial(out, &cell.key)?;
-    let (evals, eval_seconds, eval_steps) = evaluate_cell(m, cell, spec, &mut policy, &partial)?;
+    let (evals, eval_seconds, eval_steps) =
+        evaluate_cell(m, cell, spec, policy.as_mut(), &partial)?;
     let rc = train::RunConfig {
         cpsbench_version: env!("CARGO_PKG_VERSION").into(),
         exp: cell.key.clone(),
         train: cell.config.clone(),
         noise: NoiseConfig::default(),
         plant_source: spec.source.clone(),
-        num_params: policy.num_weights(),
+        num_params: n,
         baseline_params: 0,
-        total_params: policy.num_weights(),
+        total_params: n,
         circuit_params: None,
         sources: cell.sources.clone(),
     };
     crate::results::write_config(&partial, &rc)?;
     crate::results::write_reward_log(&partial, &[])?;
-    crate::io::write_atomic(&partial.join("policy_onnx.onnx"), &bytes)?;
+    if let Some((name, bytes)) = file {
+        crate::io::write_atomic(&partial.join(name), bytes)?;
+    }
     let timing = Timing::train(0.0, 0).with_eval(eval_seconds, eval_steps);
     store::write_cell_results(&partial, cell, &evals, &timing, &spec.text)?;
     store::finish_cell(out, &cell.key, &partial)?;

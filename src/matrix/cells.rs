@@ -40,6 +40,8 @@ pub struct Cell {
     pub eval_seed: u64,
     /// The ONNX model an agent brought from elsewhere evaluates (no training step).
     pub onnx: Option<PathBuf>,
+    /// The classical controller the agent is (no training step).
+    pub controller: Option<String>,
 }
 
 /// An agent that is an ONNX model (`[[agents]] name = "…" onnx = "model.onnx"`):
@@ -87,6 +89,8 @@ pub(super) struct Agents {
     pub layers: BTreeMap<String, Vec<Layer>>,
     pub order: Vec<String>,
     pub onnx: BTreeMap<String, OnnxAgent>,
+    /// Agent name → the classical controller it is (`lqr`): evaluated, never trained.
+    pub controllers: BTreeMap<String, String>,
 }
 
 /// An agent name becomes part of a cell directory's name: letters, digits and
@@ -115,8 +119,13 @@ pub(super) fn resolve_agents(
         layers: BTreeMap::new(),
         order: Vec::new(),
         onnx: BTreeMap::new(),
+        controllers: BTreeMap::new(),
     };
     let mut onnx = BTreeMap::new();
+    let mut controllers = BTreeMap::new();
+    // A controller is not trained: each cell's config records no episodes (below).
+    let untrained =
+        |name: &str, t: &toml::Table| Layer::from_toml(format!("agents.{name} in {source}"), t);
     let mut add = |name: String, layers: Vec<Layer>| -> anyhow::Result<()> {
         check_agent_name(&name).map_err(|e| bad(format!("{e:#}")))?;
         for l in &layers {
@@ -138,6 +147,11 @@ pub(super) fn resolve_agents(
         Ok(())
     };
     for a in &m.agents {
+        if crate::control::CONTROLLERS.contains(&a.as_str()) {
+            controllers.insert(a.clone(), a.clone());
+            add(a.clone(), vec![untrained(a, &toml::Table::new())])?;
+            continue;
+        }
         let p = resolve::preset_layer(a).map_err(|e| bad(format!("`matrix.agents`: {e:#}")))?;
         add(a.clone(), vec![p])?;
     }
@@ -148,6 +162,25 @@ pub(super) fn resolve_agents(
             _ => return Err(bad("every [[agents]] table needs `name = \"...\"`".into())),
         };
         let mut layers = Vec::new();
+        match t.remove("controller") {
+            Some(toml::Value::String(c)) if crate::control::CONTROLLERS.contains(&c.as_str()) => {
+                if let Some(k) = t.keys().find(|k| *k != "backend") {
+                    return Err(bad(format!(
+                        "agent `{name}` is the `{c}` controller and is not trained: `{k}` does not apply (a controller agent may set only `backend`)"
+                    )));
+                }
+                controllers.insert(name.clone(), c);
+                add(name.clone(), vec![untrained(&name, &t)])?;
+                continue;
+            }
+            Some(v) => {
+                return Err(bad(format!(
+                    "agent `{name}`: `controller` must be one of {:?}, got {v}",
+                    crate::control::CONTROLLERS
+                )));
+            }
+            None => {}
+        }
         match t.remove("onnx") {
             Some(toml::Value::String(path)) => {
                 let a = onnx_agent(&name, &path, &t, source).map_err(|e| bad(format!("{e:#}")))?;
@@ -170,6 +203,7 @@ pub(super) fn resolve_agents(
         add(name, layers)?;
     }
     out.onnx = onnx;
+    out.controllers = controllers;
     if out.order.is_empty() {
         return Err(bad(
             "the matrix has no agents: set `matrix.agents` or add [[agents]] tables".into(),
@@ -199,10 +233,12 @@ impl Matrix {
                     .get(a)
                     .ok_or_else(|| anyhow::anyhow!("agent `{a}` has no definition"))?;
                 let onnx = self.onnx_agents.get(a).map(|o| o.path.clone());
+                let controller = self.controller_agents.get(a).cloned();
                 // A model that is not trained here has no training noise: one level, the first.
-                let levels = match onnx {
-                    Some(_) => &self.train_noise[..self.train_noise.len().min(1)],
-                    None => &self.train_noise[..],
+                let levels = if onnx.is_some() || controller.is_some() {
+                    &self.train_noise[..self.train_noise.len().min(1)]
+                } else {
+                    &self.train_noise[..]
                 };
                 for seed in &self.seeds {
                     for n in levels {
@@ -221,6 +257,10 @@ impl Matrix {
                             r.config.episodes = 0;
                             r.sources.insert("onnx".into(), p.display().to_string());
                         }
+                        if let Some(c) = &controller {
+                            r.config.episodes = 0;
+                            r.sources.insert("controller".into(), c.clone());
+                        }
                         let eval_seed = rng::mix(r.config.seed ^ rng::fnv1a(b"eval"));
                         out.push(Cell {
                             key,
@@ -232,6 +272,7 @@ impl Matrix {
                             sources: r.sources,
                             eval_seed,
                             onnx: onnx.clone(),
+                            controller: controller.clone(),
                         });
                     }
                 }

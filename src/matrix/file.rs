@@ -35,7 +35,8 @@ pub struct MatrixSection {
     pub seed: u64,
     /// Plants (names from `cpsbench plants` or paths to .toml files).
     pub plants: Vec<String>,
-    /// Agent presets by name (see `assets/agents.toml`); `[[agents]]` tables add more
+    /// Agent presets by name (see `assets/agents.toml`), or a classical controller
+    /// (`lqr`: evaluated, not trained); `[[agents]]` tables add more
     /// (a table with `onnx = "model.onnx"`, relative to the matrix file, is an ONNX
     /// policy that is evaluated, not trained).
     #[serde(default)]
@@ -125,6 +126,9 @@ pub struct Matrix {
     /// files (evaluated only; their `agents` entry holds the defaults and backend).
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub onnx_agents: BTreeMap<String, super::OnnxAgent>,
+    /// Agent name → the classical controller (`lqr`) it is: evaluated, never trained.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub controller_agents: BTreeMap<String, String>,
     /// Training seeds.
     pub seeds: Vec<u64>,
     /// Training σ levels.
@@ -312,6 +316,14 @@ impl Matrix {
                     .map_err(|e| bad(format!("agent `{name}`: {e:#}")))?;
             }
         }
+        // A controller that cannot be computed for a plant is refused now, too.
+        for (name, c) in &agents.controllers {
+            let backend = agents.configs[name].backend;
+            for s in &specs {
+                crate::control::build(c, s, backend)
+                    .map_err(|e| bad(format!("agent `{name}` on plant `{}`: {e:#}", s.name())))?;
+            }
+        }
         let mut backends: Vec<_> = agents.configs.values().map(|c| c.backend).collect();
         backends.sort_by_key(|b| format!("{b:?}"));
         backends.dedup();
@@ -327,6 +339,7 @@ impl Matrix {
             agent_layers: agents.layers,
             agent_order: agents.order,
             onnx_agents: agents.onnx,
+            controller_agents: agents.controllers,
             seeds: m.seeds.clone(),
             train_noise: m.train_noise.clone(),
             eval_noise: m.eval_noise.clone(),

@@ -195,11 +195,11 @@ pub struct Env {
     episodes: u64,
 }
 
-type Backends = (Box<dyn Dynamics>, Option<rapier::RapierPlant>);
+pub(crate) type Backends = (Box<dyn Dynamics>, Option<rapier::RapierPlant>);
 
 /// The dynamics of `spec` on `backend`, plus the geometry-only rapier world a
 /// reference backend needs for drawing and body-point terminations.
-fn build_backend(spec: &PlantSpec, backend: Backend) -> anyhow::Result<Backends> {
+pub(crate) fn build_backend(spec: &PlantSpec, backend: Backend) -> anyhow::Result<Backends> {
     Ok(match backend {
         Backend::Rapier => (Box::new(rapier::RapierPlant::build(spec)?), None),
         Backend::Reference => (

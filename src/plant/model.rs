@@ -435,6 +435,8 @@ pub struct PlantModel {
     pub train_defaults: Option<toml::Table>,
     /// Safety constraints (`[[constraint]]`): violations are counted, the episode goes on.
     pub constraints: Vec<Termination>,
+    /// The file's `[control]` table (classical controllers' settings), if any.
+    pub control: Option<toml::Table>,
     /// Difficulty levels (`[levels.NAME]`), easiest first.
     pub levels: Vec<(String, crate::noise::NoiseConfig)>,
 }

@@ -401,6 +401,9 @@ fn load_cell(
 /// describes agents by the file schema, not by how the Rust types spell them.
 /// An ONNX agent is described by its model file instead.
 pub(super) fn agent_config(m: &Matrix, agent: &str) -> Option<serde_json::Value> {
+    if let Some(c) = m.controller_agents.get(agent) {
+        return Some(serde_json::json!({"agent": "controller", "controller": c}));
+    }
     if let Some(o) = m.onnx_agents.get(agent) {
         let file = o.path.file_name().map(|f| f.to_string_lossy().into_owned());
         return Some(serde_json::json!({"agent": "onnx", "onnx": file}));
@@ -455,6 +458,13 @@ pub(super) fn describe_agent(cfg: Option<&serde_json::Value>) -> String {
             }
             parts.join(", ")
         }
+        Some("controller") => format!(
+            "{} (classical baseline, not trained)",
+            c.get("controller")
+                .and_then(|v| v.as_str())
+                .unwrap_or("?")
+                .to_uppercase()
+        ),
         Some("onnx") => match c.get("onnx").and_then(|v| v.as_str()) {
             Some(f) => format!("ONNX {f}"),
             None => "ONNX".into(),

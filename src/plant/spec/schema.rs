@@ -335,4 +335,8 @@ pub struct PlantFile {
     /// perturbations in `config.json`'s noise schema.
     #[serde(default)]
     pub levels: toml::Table,
+    /// Classical controllers' settings (`[control.lqr]`: equilibrium, weights),
+    /// read by [`crate::control`].
+    #[serde(default)]
+    pub control: Option<toml::Table>,
 }

@@ -117,6 +117,7 @@ pub(super) fn validate(f: &PlantFile, source: &str, text: &str) -> Result<PlantM
             .and_then(|t| t.as_table())
             .cloned(),
         levels: Vec::new(),
+        control: f.control.clone(),
     };
     model.levels = cx.levels(&f.levels, &model)?;
     Ok(model)
