@@ -40,6 +40,10 @@ pub(super) struct Layout {
     pub has_probs: bool,
     /// A VQC readout was logged.
     pub has_readout: bool,
+    /// Applied actuator levels were logged (`actuator/<name>`).
+    pub has_actuators: bool,
+    /// Constraint violations were logged (`constraint/violated`).
+    pub has_constraints: bool,
     /// World-space region the plant view must show (y up).
     pub bounds: Bounds,
     /// Control period: playback runs at 1/dt frames per second, i.e. in real time.
@@ -234,6 +238,22 @@ pub(super) fn messages(app_id: &'static str, layout: &Layout) -> anyhow::Result<
     ));
     if layout.has_readout {
         cells.push(step_series(tr, "VQC readout", "/readout", &["$origin/**"]));
+    }
+    if layout.has_actuators {
+        cells.push(step_series(
+            tr,
+            "applied actuator levels",
+            "/actuator",
+            &["$origin/**"],
+        ));
+    }
+    if layout.has_constraints {
+        cells.push(step_series(
+            tr,
+            "constraint violated",
+            "/constraint",
+            &["$origin/**"],
+        ));
     }
     let column = |kind, visible: bool| {
         TextLogColumn(Column {

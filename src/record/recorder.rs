@@ -323,6 +323,8 @@ impl Recorder {
             has_obs: self.obs_extra.iter().any(|x| *x),
             has_probs: self.has_probs,
             has_readout: self.readout_dim.is_some(),
+            has_actuators: !self.spec.model().actuators.is_empty(),
+            has_constraints: !self.spec.model().constraints.is_empty(),
             bounds: self.bounds.padded(0.05),
             dt: self.dt,
         };
