@@ -13,7 +13,11 @@ pub struct MatrixArgs {
     /// An `[[agents]]` table with `onnx = "model.onnx"` (relative to the file) is an ONNX
     /// policy, evaluated only. `greedy = true` evaluates with argmax actions;
     /// `also_greedy = true` evaluates every σ with sampled and with greedy actions
-    /// (`greedy_episodes = N`: N greedy rollouts instead of M).
+    /// (`greedy_episodes = N`: N greedy rollouts instead of M). The agent `lqr` (or
+    /// `[[agents]] controller = "lqr"`) is the plant's LQR, evaluated only. Challenge axes,
+    /// each an extra evaluation at the first σ: `levels = ["none", "easy", …]` (the plants'
+    /// difficulty levels), `[[sweeps]]` (name, plants, param, values: one condition per value)
+    /// and `[[challenges]]` (name, plants, and faults/disturbances/perturbations tables).
     pub file: PathBuf,
     /// Worker threads (cells run in parallel; each cell is single-threaded). Default: all cores.
     #[arg(long)]
