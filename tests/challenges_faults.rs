@@ -349,4 +349,9 @@ fn unknown_targets_and_late_onsets_are_errors_naming_the_valid_names() {
     assert!(m.contains("unknown actuator `motor`"), "{m}");
     let m = e(r#"{kind = "sensor-bias", value = 1.0, onset = 200}"#);
     assert!(m.contains("past the plant's horizon of 200"), "{m}");
+    // A delay line longer than an episode would only waste memory.
+    let m = e(r#"{kind = "sensor-delay", steps = 1, max_steps = 10000000}"#);
+    assert!(m.contains("longer than the plant's horizon of 200"), "{m}");
+    let m = e(r#"{kind = "actuator-delay", steps = 201}"#);
+    assert!(m.contains("longer than the plant's horizon"), "{m}");
 }

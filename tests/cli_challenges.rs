@@ -167,6 +167,20 @@ fn bad_challenge_tables_are_clear_errors() {
             &["--level", "brutal"],
             "--level: unknown level `brutal` for plant `cartpole` (valid: none, easy, medium, hard)",
         ),
+        (
+            &["--fault", r#"{kind = "sensor-delay", steps = 501}"#],
+            "longer than the plant's horizon of 500",
+        ),
+        // A fault can overflow a reading to inf: a policy refuses to act on it, and says why.
+        (
+            &[
+                "--policy",
+                "lqr",
+                "--fault",
+                r#"{kind = "sensor-gain", value = 1e308}"#,
+            ],
+            "a sensor fault or noise overflowed it",
+        ),
     ];
     for (args, want) in cases {
         let mut a = vec!["rollout", "--plant", "cartpole"];

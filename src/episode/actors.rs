@@ -51,7 +51,7 @@ impl Actor for PolicyActor<'_> {
         // A policy fed NaN still returns confident-looking probabilities: refuse.
         if let Some(i) = obs.iter().position(|x| !x.is_finite()) {
             anyhow::bail!(
-                "observation {i} at step {t} is {}: the plant diverged, refusing to act on it",
+                "observation {i} at step {t} is {}: not a number a policy can act on (a sensor fault or noise overflowed it, or the plant diverged); refusing to act on it",
                 obs[i]
             );
         }

@@ -344,6 +344,17 @@ impl FaultSpec {
                 ),
             ));
         }
+        let longest = self.max_steps.or(self.steps).unwrap_or(0);
+        if plant.horizon > 0 && longest > plant.horizon {
+            return Err(bad(
+                i,
+                k,
+                format!(
+                    "a delay of {longest} steps is longer than the plant's horizon of {} steps",
+                    plant.horizon
+                ),
+            ));
+        }
         let window = Window::new(
             self.onset,
             self.duration,
