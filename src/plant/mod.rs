@@ -257,11 +257,6 @@ impl Env {
             None => (build_backend(&spec, backend)?, Vec::new(), None),
         };
         let (dynamics, kinematics) = built;
-        let strength = if strength.iter().all(|s| *s == 1.0) {
-            Vec::new()
-        } else {
-            strength
-        };
         let (n, k) = (m.states.len(), m.observations.len());
         let obs_bounds = observation_bounds(m, noise);
         Ok(Env {

@@ -204,7 +204,8 @@ pub struct Perturber {
 pub struct Perturbed {
     /// The plant with the perturbed model.
     pub spec: PlantSpec,
-    /// Per actuator: force or torque per unit level (1 unless perturbed).
+    /// Per actuator: force or torque per unit level; empty when no strength
+    /// is perturbed (the step then skips the multiplication).
     pub strength: Vec<f64>,
 }
 
@@ -286,6 +287,9 @@ impl Perturber {
                 v.max(lo)
             };
             set(&mut m, *t, v, &mut strength);
+        }
+        if strength.iter().all(|s| *s == 1.0) {
+            strength.clear();
         }
         Perturbed {
             spec: self.base.with_model(m),

@@ -42,11 +42,7 @@ impl Env {
             self.kinematics = kinematics;
             self.episode_spec = Some(Arc::new(q.spec));
         }
-        self.strength = if q.strength.iter().all(|s| *s == 1.0) {
-            Vec::new()
-        } else {
-            q.strength
-        };
+        self.strength = q.strength;
     }
 }
 

@@ -34,7 +34,7 @@ impl SensorFault {
         fallback: LossFallback,
         window: Window,
     ) -> Self {
-        let noise_stream = format!("{}-noise", window_stream(&window));
+        let noise_stream = format!("{}-noise", window.stream);
         SensorFault {
             kind,
             dims,
@@ -77,11 +77,6 @@ impl SensorFault {
         self.was_active = active;
         self.last.copy_from_slice(y);
     }
-}
-
-/// The stream name a window was built with (the noise stream derives from it).
-fn window_stream(w: &Window) -> &str {
-    &w.stream
 }
 
 impl SensorChannel for SensorFault {
