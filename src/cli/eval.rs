@@ -30,6 +30,11 @@ pub struct EvalArgs {
     /// Evaluation rollouts M per σ and seed.
     #[arg(long, default_value_t = 100)]
     pub episodes: usize,
+    /// Episodes run in lock-step (their plants share one rapier world when the
+    /// plant has no contact bodies). Only speed changes: every episode draws
+    /// from its own seed, so the results are identical for every value.
+    #[arg(long, default_value_t = eval::EVAL_BATCH, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=4096))]
+    pub batch: usize,
     /// Observation-noise levels σ to evaluate at (comma list).
     #[arg(long, default_value = "0", allow_hyphen_values = true)]
     pub noise: String,
@@ -231,8 +236,8 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
                 hardware: None,
                 challenge: base.level.clone().unwrap_or_default(),
             };
-            let r =
-                eval::evaluate(policy.as_mut(), &setup, a.episodes).map_err(errors::noise_flags)?;
+            let r = eval::evaluate_batched(policy.as_mut(), &setup, a.episodes, a.batch)
+                .map_err(errors::noise_flags)?;
             if let Some(dir) = &a.record {
                 let picks = cpsbench::record::best_worst_median_labeled(&r.returns);
                 let file = dir.join(format!("eval_seed{seed}_sigma{s}.rrd"));

@@ -195,6 +195,9 @@ impl crate::policy::Inference for Pid {
     fn metadata(&self) -> BTreeMap<String, String> {
         BTreeMap::from([("controller".into(), "pid".into())])
     }
+    fn keeps_episode_state(&self) -> bool {
+        true
+    }
     fn reset_state(&mut self) {
         for l in std::iter::once(&mut self.outer).chain(self.inner.as_mut()) {
             l.integral = 0.0;

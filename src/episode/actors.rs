@@ -21,11 +21,7 @@ pub enum ReadoutStream {
 /// A trained policy acting by π(·|s): sampled from its own stream, or greedy (argmax).
 pub struct PolicyActor<'a> {
     policy: &'a mut dyn Inference,
-    actions: Rng,
-    readout: ReadoutStream,
-    greedy: bool,
-    logits: Vec<f64>,
-    probs: Vec<f64>,
+    draws: PolicyDraws,
 }
 
 impl<'a> PolicyActor<'a> {
@@ -36,22 +32,37 @@ impl<'a> PolicyActor<'a> {
         readout: ReadoutStream,
         greedy: bool,
     ) -> Self {
-        let k = policy.num_actions();
-        PolicyActor {
-            policy,
-            actions,
-            readout,
-            greedy,
-            logits: vec![0.0; k],
-            probs: vec![0.0; k],
-        }
+        let draws = PolicyDraws::new(policy.num_actions(), actions, readout, greedy);
+        PolicyActor { policy, draws }
     }
 }
 
-impl PolicyActor<'_> {
+/// Everything of a [`PolicyActor`] but the policy: its random streams and its
+/// last output. Lock-step evaluation keeps one per episode in flight and
+/// lends them all the same policy, which is stateless between calls.
+pub struct PolicyDraws {
+    actions: Rng,
+    readout: ReadoutStream,
+    greedy: bool,
+    logits: Vec<f64>,
+    probs: Vec<f64>,
+}
+
+impl PolicyDraws {
+    /// Draws for a policy with `num_actions` outputs (see [`PolicyActor::new`]).
+    pub fn new(num_actions: usize, actions: Rng, readout: ReadoutStream, greedy: bool) -> Self {
+        PolicyDraws {
+            actions,
+            readout,
+            greedy,
+            logits: vec![0.0; num_actions],
+            probs: vec![0.0; num_actions],
+        }
+    }
+
     /// The policy's output for `obs` at step `t` into `self.logits`, after
     /// refusing a non-finite observation.
-    fn forward(&mut self, obs: &[f64], t: usize) -> anyhow::Result<()> {
+    fn forward(&mut self, policy: &mut dyn Inference, obs: &[f64], t: usize) -> anyhow::Result<()> {
         // A policy fed NaN still returns confident-looking outputs: refuse.
         if let Some(i) = obs.iter().position(|x| !x.is_finite()) {
             anyhow::bail!(
@@ -63,14 +74,18 @@ impl PolicyActor<'_> {
             ReadoutStream::Own(r) => r,
             ReadoutStream::SharedWithActions => &mut self.actions,
         };
-        self.policy.logits(obs, Some(noise), &mut self.logits);
+        policy.logits(obs, Some(noise), &mut self.logits);
         Ok(())
     }
-}
 
-impl Actor for PolicyActor<'_> {
-    fn act(&mut self, obs: &[f64], t: usize) -> anyhow::Result<usize> {
-        self.forward(obs, t)?;
+    /// [`Actor::act`] with `policy`.
+    pub fn act(
+        &mut self,
+        policy: &mut dyn Inference,
+        obs: &[f64],
+        t: usize,
+    ) -> anyhow::Result<usize> {
+        self.forward(policy, obs, t)?;
         // A model brought from elsewhere can answer NaN (or fail to run): refuse, as for NaN input.
         if self
             .logits
@@ -79,7 +94,7 @@ impl Actor for PolicyActor<'_> {
         {
             anyhow::bail!(
                 "the {} policy returned logits {:?} at step {t}: refusing to act on them",
-                self.policy.kind(),
+                policy.kind(),
                 self.logits
             );
         }
@@ -90,25 +105,33 @@ impl Actor for PolicyActor<'_> {
             rng::categorical(&mut self.actions, &self.probs)
         })
     }
-    fn act_levels(&mut self, obs: &[f64], t: usize, command: &mut [f64]) -> anyhow::Result<()> {
-        if !self.policy.continuous() {
+
+    /// [`Actor::act_levels`] with `policy`.
+    pub fn act_levels(
+        &mut self,
+        policy: &mut dyn Inference,
+        obs: &[f64],
+        t: usize,
+        command: &mut [f64],
+    ) -> anyhow::Result<()> {
+        if !policy.continuous() {
             anyhow::bail!(
                 "the {} policy chooses among discrete actions, but the plant's actions are continuous commands",
-                self.policy.kind()
+                policy.kind()
             );
         }
         // For a continuous policy the output is the mean command.
-        self.forward(obs, t)?;
+        self.forward(policy, obs, t)?;
         if self.logits.iter().any(|l| !l.is_finite()) {
             anyhow::bail!(
                 "the {} policy returned the command {:?} at step {t}: refusing to act on it",
-                self.policy.kind(),
+                policy.kind(),
                 self.logits
             );
         }
         command.copy_from_slice(&self.logits);
         if !self.greedy
-            && let Some(log_std) = self.policy.log_std()
+            && let Some(log_std) = policy.log_std()
         {
             // u = μ + σ ε, ε ~ N(0, 1), one draw per dimension in order.
             for (u, ls) in command.iter_mut().zip(log_std) {
@@ -117,11 +140,20 @@ impl Actor for PolicyActor<'_> {
         }
         Ok(())
     }
+}
+
+impl Actor for PolicyActor<'_> {
+    fn act(&mut self, obs: &[f64], t: usize) -> anyhow::Result<usize> {
+        self.draws.act(self.policy, obs, t)
+    }
+    fn act_levels(&mut self, obs: &[f64], t: usize, command: &mut [f64]) -> anyhow::Result<()> {
+        self.draws.act_levels(self.policy, obs, t, command)
+    }
     fn begin_episode(&mut self) {
         self.policy.reset_state();
     }
     fn probs(&self) -> &[f64] {
-        &self.probs
+        &self.draws.probs
     }
     fn readout(&self) -> Option<&[f64]> {
         self.policy.last_readout()

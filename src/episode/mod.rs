@@ -20,7 +20,9 @@
 mod actors;
 mod dump;
 
-pub use actors::{ConstantActor, PolicyActor, RandomActor, ReadoutStream, ScriptedActor};
+pub use actors::{
+    ConstantActor, PolicyActor, PolicyDraws, RandomActor, ReadoutStream, ScriptedActor,
+};
 pub use dump::Dump;
 
 use crate::plant::Env;

@@ -4,6 +4,7 @@
 //! a backend with the noise and fault channels of [`crate::noise`], reward,
 //! termination and truncation.
 
+mod batch;
 mod constraints;
 pub mod model;
 pub mod perturb;
@@ -24,6 +25,7 @@ use crate::noise::{
     ActuatorChannel, Disturbances, NoiseConfig, ProcessNoise, SensorChannel, SensorCtx,
 };
 use crate::rng::{self, Rng};
+pub use batch::EnvBatch;
 pub use spec::PlantSpec;
 
 /// The dynamics f(x, u) of a plant: something that holds a state and advances it.

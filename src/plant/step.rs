@@ -38,6 +38,14 @@ impl Env {
     /// [`Env::obs`] afterwards. The hot loops (training, evaluation, the
     /// vector env) use this, so a step allocates nothing.
     pub fn advance(&mut self, action: usize) -> Result<Outcome, EnvError> {
+        let reward = self.begin(action)?;
+        Ok(self.complete(reward))
+    }
+
+    /// The first half of [`Env::advance`]: the actuator chain, the reward and
+    /// the dynamics step, which on a plant in a shared world only stages the
+    /// forces; [`Env::complete`] after the world step does the rest.
+    pub(crate) fn begin(&mut self, action: usize) -> Result<f64, EnvError> {
         self.check_running()?;
         if self.spec.is_continuous() {
             return Err(EnvError::ContinuousActions {
@@ -56,7 +64,7 @@ impl Env {
             .copy_from_slice(&self.spec.model().actions[action].levels);
         self.command.copy_from_slice(&self.levels);
         self.actuate(action);
-        Ok(self.finish_step())
+        Ok(self.stage())
     }
 
     /// [`Env::advance`] for a continuous plant: one command per actuator,
@@ -64,6 +72,12 @@ impl Env {
     /// continuous environments clip), then the actuator chain. A NaN command
     /// is refused; ±∞ clips to the bound.
     pub fn advance_levels(&mut self, command: &[f64]) -> Result<Outcome, EnvError> {
+        let reward = self.begin_levels(command)?;
+        Ok(self.complete(reward))
+    }
+
+    /// [`Env::begin`] for a continuous plant.
+    pub(crate) fn begin_levels(&mut self, command: &[f64]) -> Result<f64, EnvError> {
         self.check_running()?;
         let Some(bx) = self.spec.model().action_box.as_ref() else {
             return Err(EnvError::DiscreteActions {
@@ -101,7 +115,7 @@ impl Env {
             *l = u.clamp(*lo, *hi);
         }
         self.actuate(0);
-        Ok(self.finish_step())
+        Ok(self.stage())
     }
 
     fn check_running(&self) -> Result<(), EnvError> {
@@ -112,9 +126,9 @@ impl Env {
         }
     }
 
-    /// Everything after the actuator chain: reward, dynamics, process noise,
-    /// flags, sensor chain.
-    fn finish_step(&mut self) -> Outcome {
+    /// After the actuator chain: the reward r(x_t, u_t), disturbances and the
+    /// dynamics step (staged only, for a plant in a shared world).
+    fn stage(&mut self) -> f64 {
         let reward = self
             .spec
             .model()
@@ -133,6 +147,12 @@ impl Env {
             *l *= s;
         }
         self.dynamics.step(&self.levels);
+        reward
+    }
+
+    /// After the dynamics step: process noise, the episode flags and the
+    /// sensor chain, given the reward [`Env::begin`] returned.
+    pub(crate) fn complete(&mut self, reward: f64) -> Outcome {
         self.dynamics.state(&mut self.scratch);
         if self.process.apply(&mut self.scratch) {
             self.dynamics.set_state(&self.scratch);

@@ -86,6 +86,13 @@ pub trait Inference: Send {
     /// stateless and ignore it.
     fn reset_state(&mut self) {}
 
+    /// Whether the policy carries state from step to step within an episode
+    /// (a PID's integrator). Lock-step evaluation lends one policy to many
+    /// episodes at once, so it runs such a policy one episode at a time.
+    fn keeps_episode_state(&self) -> bool {
+        false
+    }
+
     /// The raw circuit readout ⟨O⟩ of the last [`Inference::logits`] call, for policies that have one.
     fn last_readout(&self) -> Option<&[f64]> {
         None

@@ -4,7 +4,7 @@
 
 use rapier2d::prelude::*;
 
-use super::{JointEnds, JointSlot, RapierPlant, Slot};
+use super::{Instance, JointEnds, JointSlot, RapierPlant, Slot, World};
 use crate::plant::PlantSpec;
 use crate::plant::model::{BodyKind, JointKind, PlantModel, Quantity, ShapeSpec, StateSource};
 
@@ -203,20 +203,13 @@ fn state_slots(
     Ok(slots)
 }
 
-impl RapierPlant {
-    /// Builds the world described by `spec`.
-    pub fn build(spec: &PlantSpec) -> anyhow::Result<Self> {
+impl Instance {
+    /// Builds one copy of `spec`'s bodies and joints into `w`.
+    pub(super) fn build(spec: &PlantSpec, w: &mut World) -> anyhow::Result<Self> {
         let m = spec.model();
-        let params = IntegrationParameters {
-            dt: m.dt as f32,
-            num_solver_iterations: m.substeps,
-            ..IntegrationParameters::default()
-        };
-        let mut bodies = RigidBodySet::new();
-        let mut colliders = ColliderSet::new();
-        let (body_handles, shapes) = insert_bodies(spec, &mut bodies, &mut colliders)?;
-        let mut multibody_joints = MultibodyJointSet::new();
-        let links = insert_joints(spec, &body_handles, &mut multibody_joints)?;
+        let (body_handles, shapes) = insert_bodies(spec, &mut w.bodies, &mut w.colliders)?;
+        let links = insert_joints(spec, &body_handles, &mut w.multibody_joints)?;
+        let multibody_joints = &mut w.multibody_joints;
         // Root cause 1: replace rapier's default joint damping with the file's.
         let mut multibodies = Vec::new();
         let mut speed_limits = Vec::new();
@@ -234,7 +227,7 @@ impl RapierPlant {
                 multibodies.push(mb);
             }
         }
-        let slots = state_slots(spec, &body_handles, &links, &multibody_joints)?;
+        let slots = state_slots(spec, &body_handles, &links, multibody_joints)?;
         let gains = m
             .states
             .iter()
@@ -263,19 +256,7 @@ impl RapierPlant {
                 rest_on.push((i, t));
             }
         }
-        let mut plant = RapierPlant {
-            gravity: v2(m.gravity),
-            params,
-            pipeline: PhysicsPipeline::new(),
-            islands: IslandManager::new(),
-            broad_phase: DefaultBroadPhase::default(),
-            narrow_phase: NarrowPhase::new(),
-            bodies,
-            colliders,
-            impulse_joints: ImpulseJointSet::new(),
-            multibody_joints,
-            soft_bodies: SoftBodySet::new(),
-            ccd: CCDSolver::new(),
+        let inst = Instance {
             body_handles,
             slots,
             gains,
@@ -285,11 +266,31 @@ impl RapierPlant {
             multibodies,
             shapes,
             rest_on,
-            pristine: None,
             pending: Vec::new(),
         };
-        plant.sync_kinematics();
-        plant.pristine = Some(Box::new(plant.snapshot()));
-        Ok(plant)
+        inst.sync_kinematics(w);
+        Ok(inst)
+    }
+}
+
+impl World {
+    /// An empty world with `spec`'s gravity, control step and solver substeps.
+    pub(super) fn for_plant(spec: &PlantSpec) -> Self {
+        let m = spec.model();
+        World::new(v2(m.gravity), m.dt, m.substeps)
+    }
+}
+
+impl RapierPlant {
+    /// Builds the world described by `spec`.
+    pub fn build(spec: &PlantSpec) -> anyhow::Result<Self> {
+        let mut world = World::for_plant(spec);
+        let inst = Instance::build(spec, &mut world)?;
+        let pristine = Some(Box::new(world.snapshot()));
+        Ok(RapierPlant {
+            world,
+            inst,
+            pristine,
+        })
     }
 }

@@ -30,9 +30,11 @@
 use rapier2d::prelude::*;
 
 mod build;
+mod shared;
 
 pub use build::shared_shape;
 use build::v2;
+pub use shared::SharedWorld;
 
 use super::model::{ActuatorTarget, Quantity};
 
@@ -102,8 +104,10 @@ struct JointEnds {
     axis: Vector,
 }
 
-/// A plant built into a rapier2d world, stepped by rapier's physics pipeline.
-pub struct RapierPlant {
+/// A rapier world: the pipeline, every body and joint set, gravity and the
+/// integration parameters. It holds one plant ([`RapierPlant`]) or many
+/// copies of one plant stepped together ([`SharedWorld`]).
+pub(crate) struct World {
     gravity: Vector,
     params: IntegrationParameters,
     pipeline: PhysicsPipeline,
@@ -116,6 +120,54 @@ pub struct RapierPlant {
     multibody_joints: MultibodyJointSet,
     soft_bodies: SoftBodySet,
     ccd: CCDSolver,
+}
+
+impl World {
+    /// An empty world with `gravity`, stepping `dt` with `substeps` solver iterations.
+    fn new(gravity: Vector, dt: f64, substeps: usize) -> Self {
+        World {
+            gravity,
+            params: IntegrationParameters {
+                dt: dt as f32,
+                num_solver_iterations: substeps,
+                ..IntegrationParameters::default()
+            },
+            pipeline: PhysicsPipeline::new(),
+            islands: IslandManager::new(),
+            broad_phase: DefaultBroadPhase::default(),
+            narrow_phase: NarrowPhase::new(),
+            bodies: RigidBodySet::new(),
+            colliders: ColliderSet::new(),
+            impulse_joints: ImpulseJointSet::new(),
+            multibody_joints: MultibodyJointSet::new(),
+            soft_bodies: SoftBodySet::new(),
+            ccd: CCDSolver::new(),
+        }
+    }
+
+    /// One pipeline step of everything in the world.
+    fn step(&mut self) {
+        self.pipeline.step(
+            self.gravity,
+            &self.params,
+            &mut self.islands,
+            &mut self.broad_phase,
+            &mut self.narrow_phase,
+            &mut self.bodies,
+            &mut self.colliders,
+            &mut self.impulse_joints,
+            &mut self.multibody_joints,
+            &mut self.soft_bodies,
+            &mut self.ccd,
+            &(),
+            &(),
+        );
+    }
+}
+
+/// One plant inside a [`World`]: where its bodies, joints, states and
+/// actuators live. Every method takes the world it was built into.
+pub(crate) struct Instance {
     body_handles: Vec<RigidBodyHandle>,
     slots: Vec<Slot>,
     gains: Vec<(f64, f64, bool)>,
@@ -133,10 +185,16 @@ pub struct RapierPlant {
     shapes: Vec<SharedShape>,
     /// (body, surface) index pairs of `rest_on` bodies, set down at every reset.
     rest_on: Vec<(usize, usize)>,
-    /// The world as built, before any step: every reset starts from it.
-    pristine: Option<Box<Snapshot>>,
     /// External disturbance wrenches for the next step only.
     pending: Vec<crate::noise::disturbance::Wrench>,
+}
+
+/// A plant built into its own rapier2d world, stepped by rapier's physics pipeline.
+pub struct RapierPlant {
+    world: World,
+    inst: Instance,
+    /// The world as built, before any step: every reset starts from it.
+    pristine: Option<Box<Snapshot>>,
 }
 
 /// Everything in a rapier world that a step reads and writes besides the
@@ -154,7 +212,7 @@ struct Snapshot {
     ccd: CCDSolver,
 }
 
-impl RapierPlant {
+impl World {
     fn snapshot(&self) -> Snapshot {
         Snapshot {
             islands: self.islands.clone(),
@@ -181,10 +239,12 @@ impl RapierPlant {
         self.ccd.clone_from(&s.ccd);
         self.pipeline = PhysicsPipeline::new();
     }
+}
 
-    fn sync_kinematics(&mut self) {
+impl Instance {
+    fn sync_kinematics(&self, w: &mut World) {
         for mb in &self.multibodies {
-            let m = self
+            let m = w
                 .multibody_joints
                 .get_multibody_mut(*mb)
                 .expect("multibody");
@@ -192,25 +252,25 @@ impl RapierPlant {
             // step does. With `false` the root sits at the origin until the
             // first step, so a plant whose fixed root is not at (0, 0) (the
             // ball-beam's base) had its links misplaced right after a reset.
-            m.forward_kinematics(&self.bodies, true);
-            m.update_rigid_bodies(&mut self.bodies, true);
+            m.forward_kinematics(&w.bodies, true);
+            m.update_rigid_bodies(&mut w.bodies, true);
         }
     }
 
     /// Writes the state vector x (in `[[state]]` order and units) into the world.
-    pub fn set_state(&mut self, state: &[f64]) {
+    fn set_state(&self, w: &mut World, state: &[f64]) {
         for (i, slot) in self.slots.iter().enumerate() {
             let (gain, offset, _) = self.gains[i];
             let raw = ((state[i] - offset) / gain) as f32;
             match *slot {
-                Slot::Joint(j) => j.write(&mut self.multibody_joints, raw),
+                Slot::Joint(j) => j.write(&mut w.multibody_joints, raw),
                 Slot::Body {
                     handle,
                     q,
                     free: true,
                     ..
                 } => {
-                    let rb = &mut self.bodies[handle];
+                    let rb = &mut w.bodies[handle];
                     let mut pos = *rb.position();
                     let mut lv = rb.linvel();
                     match q {
@@ -230,36 +290,20 @@ impl RapierPlant {
                 Slot::Body { free: false, .. } => {}
             }
         }
-        self.sync_kinematics();
+        self.sync_kinematics(w);
     }
 
-    /// Starts an episode from x_0: writes it with [`RapierPlant::set_state`],
-    /// then sets every `rest_on` body down on its surface. The body is lifted
-    /// against gravity clear of the surface's bounding box and its shape is
-    /// cast back along gravity onto the surface's shape; it is left touching it.
-    /// A body with nothing under it stays where the state put it.
-    ///
-    /// The world is first restored to its state as built: rapier keeps
-    /// warm-start impulses, contact manifolds, sleep counters and the
-    /// multibodies' solver data from step to step, so without the restore an
-    /// episode would depend (by up to 1e-3 on ball-beam) on the episodes run
-    /// before it, and `reset(seed)` would not reproduce an episode.
-    pub fn reset(&mut self, state: &[f64]) {
-        self.pending.clear();
-        if let Some(p) = self.pristine.take() {
-            self.restore(&p);
-            self.pristine = Some(p);
-        }
-        self.set_state(state);
+    /// Sets every `rest_on` body down on its surface (see [`RapierPlant::reset`]).
+    fn rest_bodies(&self, w: &mut World) {
         if self.rest_on.is_empty() {
             return;
         }
-        let down = self.gravity.normalize();
+        let down = w.gravity.normalize();
         for &(b, t) in &self.rest_on {
             let (hb, ht) = (self.body_handles[b], self.body_handles[t]);
-            let surface_pose = *self.bodies[ht].position();
+            let surface_pose = *w.bodies[ht].position();
             let aabb = self.shapes[t].compute_aabb(&surface_pose);
-            let mut pose = *self.bodies[hb].position();
+            let mut pose = *w.bodies[hb].position();
             // Far enough up that the lifted body clears the surface entirely.
             let lift = (pose.translation - aabb.center()).length()
                 + aabb.half_extents().length()
@@ -277,16 +321,16 @@ impl RapierPlant {
             );
             if let Ok(Some(hit)) = hit {
                 pose.translation += down * hit.time_of_impact;
-                self.bodies[hb].set_position(pose, true);
+                w.bodies[hb].set_position(pose, true);
             }
         }
     }
 
     /// Reads the state vector x.
-    pub fn state(&self, out: &mut [f64]) {
+    fn state(&self, w: &World, out: &mut [f64]) {
         for (i, slot) in self.slots.iter().enumerate() {
             let raw = match *slot {
-                Slot::Joint(j) => j.read(&self.multibody_joints),
+                Slot::Joint(j) => j.read(&w.multibody_joints),
                 Slot::Body {
                     link: Some((mb, link)),
                     q,
@@ -296,7 +340,7 @@ impl RapierPlant {
                     // the solver during a step, so it is stale right after
                     // `set_state` and misses the `max_speed` clamp; the link's
                     // Jacobian times the generalised velocities is always current.
-                    let m = self.multibody_joints.get_multibody(mb).expect("multibody");
+                    let m = w.multibody_joints.get_multibody(mb).expect("multibody");
                     let v = m.body_jacobian(link) * m.generalized_velocity();
                     match q {
                         Quantity::Vx => v[0],
@@ -305,7 +349,7 @@ impl RapierPlant {
                     }
                 }
                 Slot::Body { handle, q, .. } => {
-                    let rb = &self.bodies[handle];
+                    let rb = &w.bodies[handle];
                     match q {
                         Quantity::X => rb.translation().x,
                         Quantity::Y => rb.translation().y,
@@ -325,28 +369,29 @@ impl RapierPlant {
         }
     }
 
-    /// Applies actuator `levels` (already biased and saturated) and advances one control step.
-    pub fn step(&mut self, levels: &[f64]) {
+    /// Applies actuator `levels` (already biased and saturated) and the
+    /// pending disturbances as forces and torques for the next world step.
+    fn stage(&mut self, w: &mut World, levels: &[f64]) {
         for h in &self.body_handles {
             // rapier keeps user forces *and torques* until cleared, and
             // `reset_forces` clears only the forces: without `reset_torques`
             // every joint torque, body torque and off-centre thrust would
             // accumulate from step to step.
-            let rb = &mut self.bodies[*h];
+            let rb = &mut w.bodies[*h];
             rb.reset_forces(false);
             rb.reset_torques(false);
         }
-        for w in self.pending.drain(..) {
-            let rb = &mut self.bodies[self.body_handles[w.body]];
-            let f = Vector::new(w.force[0] as f32, w.force[1] as f32);
-            match w.point {
+        for wr in self.pending.drain(..) {
+            let rb = &mut w.bodies[self.body_handles[wr.body]];
+            let f = Vector::new(wr.force[0] as f32, wr.force[1] as f32);
+            match wr.point {
                 Some(p) => {
                     let at = rb.position().transform_point(v2(p));
                     rb.add_force_at_point(f, at, true);
                 }
                 None => rb.add_force(f, true),
             }
-            rb.add_torque(w.torque as f32, true);
+            rb.add_torque(wr.torque as f32, true);
         }
         for (target, level) in self.actuators.iter().zip(levels) {
             let u = *level as f32;
@@ -359,15 +404,15 @@ impl RapierPlant {
                         axis,
                     } = self.joint_ends[joint];
                     if prismatic {
-                        let world_axis = self.bodies[parent].rotation().transform_vector(axis);
-                        self.bodies[child].add_force(world_axis * u, true);
-                        if self.bodies[parent].is_dynamic() {
-                            self.bodies[parent].add_force(-world_axis * u, true);
+                        let world_axis = w.bodies[parent].rotation().transform_vector(axis);
+                        w.bodies[child].add_force(world_axis * u, true);
+                        if w.bodies[parent].is_dynamic() {
+                            w.bodies[parent].add_force(-world_axis * u, true);
                         }
                     } else {
-                        self.bodies[child].add_torque(u, true);
-                        if self.bodies[parent].is_dynamic() {
-                            self.bodies[parent].add_torque(-u, true);
+                        w.bodies[child].add_torque(u, true);
+                        if w.bodies[parent].is_dynamic() {
+                            w.bodies[parent].add_torque(-u, true);
                         }
                     }
                 }
@@ -376,34 +421,23 @@ impl RapierPlant {
                     point,
                     direction,
                 } => {
-                    let rb = &mut self.bodies[self.body_handles[body]];
+                    let rb = &mut w.bodies[self.body_handles[body]];
                     let pose = *rb.position();
                     let f = pose.rotation.transform_vector(v2(direction)) * u;
                     let p = pose.transform_point(v2(point));
                     rb.add_force_at_point(f, p, true);
                 }
                 ActuatorTarget::BodyTorque { body } => {
-                    self.bodies[self.body_handles[body]].add_torque(u, true)
+                    w.bodies[self.body_handles[body]].add_torque(u, true)
                 }
             }
         }
-        self.pipeline.step(
-            self.gravity,
-            &self.params,
-            &mut self.islands,
-            &mut self.broad_phase,
-            &mut self.narrow_phase,
-            &mut self.bodies,
-            &mut self.colliders,
-            &mut self.impulse_joints,
-            &mut self.multibody_joints,
-            &mut self.soft_bodies,
-            &mut self.ccd,
-            &(),
-            &(),
-        );
+    }
+
+    /// The joints' `max_speed` clamps, after a world step.
+    fn clamp_speeds(&self, w: &mut World) {
         for (mb, link, max) in &self.speed_limits {
-            let m = self
+            let m = w
                 .multibody_joints
                 .get_multibody_mut(*mb)
                 .expect("multibody");
@@ -413,21 +447,66 @@ impl RapierPlant {
         }
     }
 
-    /// Queues an external force/torque (a disturbance) for the next [`RapierPlant::step`].
-    pub fn push(&mut self, wrench: &crate::noise::disturbance::Wrench) {
-        self.pending.push(*wrench);
-    }
-
     /// World pose `(x, y, angle)` of every body, in `[[bodies]]` order.
-    pub fn body_poses(&self, out: &mut Vec<[f64; 3]>) {
+    fn body_poses(&self, w: &World, out: &mut Vec<[f64; 3]>) {
         out.clear();
         for h in &self.body_handles {
-            let p = self.bodies[*h].position();
+            let p = w.bodies[*h].position();
             out.push([
                 f64::from(p.translation.x),
                 f64::from(p.translation.y),
                 f64::from(p.rotation.angle()),
             ]);
         }
+    }
+}
+
+impl RapierPlant {
+    /// Writes the state vector x (in `[[state]]` order and units) into the world.
+    pub fn set_state(&mut self, state: &[f64]) {
+        self.inst.set_state(&mut self.world, state);
+    }
+
+    /// Starts an episode from x_0: writes it with [`RapierPlant::set_state`],
+    /// then sets every `rest_on` body down on its surface. The body is lifted
+    /// against gravity clear of the surface's bounding box and its shape is
+    /// cast back along gravity onto the surface's shape; it is left touching it.
+    /// A body with nothing under it stays where the state put it.
+    ///
+    /// The world is first restored to its state as built: rapier keeps
+    /// warm-start impulses, contact manifolds, sleep counters and the
+    /// multibodies' solver data from step to step, so without the restore an
+    /// episode would depend (by up to 1e-3 on ball-beam) on the episodes run
+    /// before it, and `reset(seed)` would not reproduce an episode.
+    pub fn reset(&mut self, state: &[f64]) {
+        self.inst.pending.clear();
+        if let Some(p) = self.pristine.take() {
+            self.world.restore(&p);
+            self.pristine = Some(p);
+        }
+        self.inst.set_state(&mut self.world, state);
+        self.inst.rest_bodies(&mut self.world);
+    }
+
+    /// Reads the state vector x.
+    pub fn state(&self, out: &mut [f64]) {
+        self.inst.state(&self.world, out);
+    }
+
+    /// Applies actuator `levels` (already biased and saturated) and advances one control step.
+    pub fn step(&mut self, levels: &[f64]) {
+        self.inst.stage(&mut self.world, levels);
+        self.world.step();
+        self.inst.clamp_speeds(&mut self.world);
+    }
+
+    /// Queues an external force/torque (a disturbance) for the next [`RapierPlant::step`].
+    pub fn push(&mut self, wrench: &crate::noise::disturbance::Wrench) {
+        self.inst.pending.push(*wrench);
+    }
+
+    /// World pose `(x, y, angle)` of every body, in `[[bodies]]` order.
+    pub fn body_poses(&self, out: &mut Vec<[f64; 3]>) {
+        self.inst.body_poses(&self.world, out);
     }
 }

@@ -21,6 +21,8 @@ use crate::policy::Inference;
 use crate::policy::quantum::GateNoise;
 use crate::rng;
 
+mod lockstep;
+
 /// Aggregate of M evaluation rollouts at one σ.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EvalSummary {
@@ -188,23 +190,54 @@ pub fn is_success(rule: SuccessRule, ep: &Episode) -> bool {
     }
 }
 
-/// Runs M = `episodes` rollouts of `policy` under `setup`.
+/// How many evaluation episodes [`evaluate`] runs in lock-step: enough that
+/// a shared rapier world's fixed per-step cost is spread thin (CartPole: 3.8 µs
+/// per plant-step alone, 2.1 µs at 16), few enough that the last, shorter
+/// round of an evaluation wastes little.
+pub const EVAL_BATCH: usize = 16;
+
+/// Runs M = `episodes` rollouts of `policy` under `setup`, [`EVAL_BATCH`] at a time in lock-step.
 pub fn evaluate(
     policy: &mut dyn Inference,
     setup: &EvalSetup,
     episodes: usize,
 ) -> anyhow::Result<EvalSummary> {
+    evaluate_batched(policy, setup, episodes, EVAL_BATCH)
+}
+
+/// [`evaluate`] with `batch` episodes in lock-step (1: one after another).
+///
+/// Every episode draws from its own seeded streams and runs on its own copy
+/// of the plant, so the summary is bit-for-bit the same for every `batch`.
+/// A policy that keeps state within an episode (a PID) runs one episode at a time.
+pub fn evaluate_batched(
+    policy: &mut dyn Inference,
+    setup: &EvalSetup,
+    episodes: usize,
+    batch: usize,
+) -> anyhow::Result<EvalSummary> {
     if episodes == 0 {
         anyhow::bail!("evaluation needs at least 1 episode (`episodes` = 0)");
     }
-    let mut env = setup.env()?;
+    let batch = if policy.keeps_episode_state() {
+        1
+    } else {
+        batch.clamp(1, episodes)
+    };
+    let runs = if batch == 1 {
+        let mut env = setup.env()?;
+        (0..episodes)
+            .map(|e| evaluate_episode(policy, &mut env, setup, e, &mut NoObserver))
+            .collect::<anyhow::Result<Vec<_>>>()?
+    } else {
+        lockstep::run(policy, setup, episodes, batch)?
+    };
     let mut returns = Vec::with_capacity(episodes);
     let mut lengths = Vec::with_capacity(episodes);
     let mut violations = Vec::with_capacity(episodes);
     let mut successes = 0usize;
-    for e in 0..episodes {
-        let r = evaluate_episode(policy, &mut env, setup, e, &mut NoObserver)?;
-        if is_success(setup.spec.model().success, &r) {
+    for r in &runs {
+        if is_success(setup.spec.model().success, r) {
             successes += 1;
         }
         returns.push(r.ret);

@@ -1,0 +1,125 @@
+//! Evaluation episodes in lock-step: `batch` envs of one [`EnvBatch`], each
+//! running one episode at a time. Every round, each env in an episode asks
+//! the policy for its action and begins its step; one physics step moves
+//! them all; each completes its step, and an env whose episode ended starts
+//! the next episode not yet run. Episode `e` draws only from the streams of
+//! its own seed, exactly as [`super::evaluate_episode`] draws them, so
+//! which env runs it and when changes nothing.
+
+use crate::episode::{Episode, PolicyDraws, ReadoutStream};
+use crate::noise::NoiseConfig;
+use crate::plant::EnvBatch;
+use crate::policy::Inference;
+use crate::rng;
+
+use super::EvalSetup;
+
+/// An episode in flight on one env of the batch.
+struct Flight {
+    /// Episode index (its seed and its place in the results).
+    e: usize,
+    draws: PolicyDraws,
+    ep: Episode,
+    obs: Vec<f64>,
+    reward: f64,
+}
+
+/// Runs episodes `0..episodes` of `setup` with `batch` envs in lock-step;
+/// the results in episode order.
+pub(super) fn run(
+    policy: &mut dyn Inference,
+    setup: &EvalSetup,
+    episodes: usize,
+    batch: usize,
+) -> anyhow::Result<Vec<Episode>> {
+    if let Some(h) = &setup.hardware {
+        policy.set_gate_noise(h.noise)?;
+    }
+    let noise = NoiseConfig {
+        sigma: setup.sigma,
+        ..setup.base_noise.clone()
+    };
+    let mut envs = EnvBatch::new(setup.spec.clone(), setup.backend, &noise, batch)?;
+    let width = setup.spec.action_box().map_or(0, |b| b.low.len());
+    let mut command = vec![0.0; width];
+    let mut done: Vec<Option<Episode>> = vec![None; episodes];
+    let mut next = 0;
+    let mut flights: Vec<Option<Flight>> = Vec::with_capacity(batch);
+    for k in 0..batch {
+        flights.push(launch(policy, setup, &mut envs, k, &mut next, episodes));
+    }
+    while flights.iter().any(Option::is_some) {
+        for (k, slot) in flights.iter_mut().enumerate() {
+            let Some(f) = slot else { continue };
+            f.reward = if width > 0 {
+                f.draws
+                    .act_levels(policy, &f.obs, f.ep.length, &mut command)?;
+                envs.begin_levels(k, &command)?
+            } else {
+                let action = f.draws.act(policy, &f.obs, f.ep.length)?;
+                envs.begin(k, action)?
+            };
+        }
+        envs.step_physics();
+        for (k, slot) in flights.iter_mut().enumerate() {
+            let Some(f) = slot.as_mut() else {
+                continue;
+            };
+            let st = envs.complete(k, f.reward);
+            f.ep.ret += st.reward;
+            f.ep.length += 1;
+            f.ep.violations += usize::from(st.violated);
+            f.obs.copy_from_slice(envs.env(k).obs());
+            if st.terminated || st.truncated {
+                f.ep.terminated = st.terminated;
+                f.ep.truncated = st.truncated;
+                f.ep.diverged = st.diverged;
+                done[f.e] = Some(f.ep);
+                *slot = launch(policy, setup, &mut envs, k, &mut next, episodes);
+            }
+        }
+    }
+    Ok(done
+        .into_iter()
+        .map(|d| d.expect("every episode ran"))
+        .collect())
+}
+
+/// Starts the next episode not yet run on env `k`, or parks the env when none is left.
+fn launch(
+    policy: &mut dyn Inference,
+    setup: &EvalSetup,
+    envs: &mut EnvBatch,
+    k: usize,
+    next: &mut usize,
+    episodes: usize,
+) -> Option<Flight> {
+    if *next == episodes {
+        envs.park(k);
+        return None;
+    }
+    let e = *next;
+    *next += 1;
+    let s = setup.episode_seed(e);
+    let obs = envs.env_mut(k).reset(s);
+    policy.reset_state();
+    Some(Flight {
+        e,
+        draws: PolicyDraws::new(
+            policy.num_actions(),
+            rng::stream(s, "eval-actions"),
+            ReadoutStream::Own(rng::stream(s, "eval-readout")),
+            setup.greedy,
+        ),
+        ep: Episode {
+            ret: 0.0,
+            length: 0,
+            terminated: false,
+            truncated: false,
+            diverged: false,
+            violations: 0,
+        },
+        obs,
+        reward: 0.0,
+    })
+}
