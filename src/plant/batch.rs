@@ -56,12 +56,68 @@ impl Dynamics for SharedCopy {
     }
 }
 
+/// The one rapier world that a group of envs' plants share: stepped once
+/// for all of them, after each has begun its step.
+pub(crate) struct SharedPhysics {
+    world: Arc<Mutex<SharedWorld>>,
+    /// Zero actuator levels, to park a copy that sits a step out.
+    idle: Vec<f64>,
+}
+
+impl SharedPhysics {
+    fn world(&self) -> MutexGuard<'_, SharedWorld> {
+        self.world.lock().expect("shared world lock")
+    }
+
+    /// Leaves copy `k` unactuated in the coming physics steps (its env has no
+    /// episode to run, or resets after the step).
+    pub(crate) fn park(&self, k: usize) {
+        self.world().stage(k, &self.idle);
+    }
+
+    /// The physics step of every copy.
+    pub(crate) fn step(&self) {
+        self.world().step();
+    }
+}
+
+/// Moves the plants of `envs` into one shared rapier world, if they can
+/// share one: at least two envs, none reset yet, all of one plant (the same
+/// file text) on the rapier backend, no model mismatch, no contact bodies.
+/// Returns the world to step, or `None` (the envs are left as they were).
+pub(crate) fn share_world(envs: &mut [Env]) -> anyhow::Result<Option<SharedPhysics>> {
+    let Some(first) = envs.first() else {
+        return Ok(None);
+    };
+    let spec = first.spec.clone();
+    let can = envs.len() > 1
+        && SharedWorld::supports(&spec)
+        && envs.iter().all(|e| {
+            e.backend == Backend::Rapier
+                && e.perturber.is_none()
+                && e.status == super::Status::NotReset
+                && e.spec.text == spec.text
+        });
+    if !can {
+        return Ok(None);
+    }
+    let world = Arc::new(Mutex::new(SharedWorld::build(&spec, envs.len())?));
+    for (k, e) in envs.iter_mut().enumerate() {
+        e.dynamics = Box::new(SharedCopy {
+            world: world.clone(),
+            k,
+        });
+    }
+    Ok(Some(SharedPhysics {
+        world,
+        idle: vec![0.0; spec.model().actuators.len()],
+    }))
+}
+
 /// `n` envs of one plant, stepped in lock-step.
 pub struct EnvBatch {
     envs: Vec<Env>,
-    shared: Option<Arc<Mutex<SharedWorld>>>,
-    /// Zero actuator levels, to park a copy that has no episode to run.
-    idle: Vec<f64>,
+    shared: Option<SharedPhysics>,
 }
 
 impl EnvBatch {
@@ -79,27 +135,8 @@ impl EnvBatch {
         let mut envs = (0..n)
             .map(|_| Env::new(spec.clone(), backend, noise))
             .collect::<anyhow::Result<Vec<_>>>()?;
-        let share = n > 1
-            && backend == Backend::Rapier
-            && envs[0].perturber.is_none()
-            && SharedWorld::supports(&spec);
-        let shared = if share {
-            let world = Arc::new(Mutex::new(SharedWorld::build(&spec, n)?));
-            for (k, e) in envs.iter_mut().enumerate() {
-                e.dynamics = Box::new(SharedCopy {
-                    world: world.clone(),
-                    k,
-                });
-            }
-            Some(world)
-        } else {
-            None
-        };
-        Ok(EnvBatch {
-            idle: vec![0.0; spec.model().actuators.len()],
-            envs,
-            shared,
-        })
+        let shared = share_world(&mut envs)?;
+        Ok(EnvBatch { envs, shared })
     }
 
     /// Number of envs.
@@ -142,7 +179,7 @@ impl EnvBatch {
     /// with no episode left to run still moves with the shared world).
     pub fn park(&mut self, k: usize) {
         if let Some(w) = &self.shared {
-            w.lock().expect("shared world lock").stage(k, &self.idle);
+            w.park(k);
         }
     }
 
@@ -150,7 +187,7 @@ impl EnvBatch {
     /// when each env steps its own world in [`EnvBatch::begin`]).
     pub fn step_physics(&mut self) {
         if let Some(w) = &self.shared {
-            w.lock().expect("shared world lock").step();
+            w.step();
         }
     }
 

@@ -26,6 +26,7 @@ use crate::noise::{
 };
 use crate::rng::{self, Rng};
 pub use batch::EnvBatch;
+pub(crate) use batch::{SharedPhysics, share_world};
 pub use spec::PlantSpec;
 
 /// The dynamics f(x, u) of a plant: something that holds a state and advances it.

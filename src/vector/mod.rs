@@ -19,7 +19,7 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use crate::episode::episode_seed;
-use crate::plant::{Env, EnvError};
+use crate::plant::{Env, EnvError, SharedPhysics, share_world};
 
 /// One sub-env and its bookkeeping.
 struct Slot {
@@ -84,6 +84,11 @@ pub enum VecEnvError {
 pub struct VecEnv {
     slots: Vec<Slot>,
     pool: Option<rayon::ThreadPool>,
+    /// Sub-envs per group: consecutive groups of this many are stepped by one
+    /// thread, and their plants share one rapier world when they can.
+    group: usize,
+    /// Per group, its shared world (`None`: each sub-env steps its own).
+    worlds: Vec<Option<SharedPhysics>>,
     obs_dim: usize,
     num_actions: usize,
     state_dim: usize,
@@ -110,6 +115,8 @@ struct Out {
     terminated: bool,
     truncated: bool,
     diverged: bool,
+    /// Within a call: the sub-env resets after the physics step instead of stepping.
+    resets: bool,
 }
 
 impl Slot {
@@ -126,6 +133,7 @@ impl Slot {
             terminated: st.terminated,
             truncated: st.truncated,
             diverged: st.diverged,
+            resets: false,
         })
     }
 }
@@ -148,6 +156,13 @@ impl VecEnv {
         }
         let n = envs.len();
         let threads = threads.clamp(1, n);
+        let group = n.div_ceil(threads);
+        let mut envs = envs;
+        // A world that cannot be shared (or built) only costs speed.
+        let worlds = envs
+            .chunks_mut(group)
+            .map(|g| share_world(g).ok().flatten())
+            .collect();
         // A pool that cannot be built (no threads left on the machine) only costs speed.
         // The calling thread steps one chunk itself: `threads - 1` workers.
         let pool = (threads > 1)
@@ -170,6 +185,8 @@ impl VecEnv {
                 })
                 .collect(),
             pool,
+            group,
+            worlds,
             obs_dim,
             num_actions,
             state_dim,
@@ -197,6 +214,12 @@ impl VecEnv {
             .as_ref()
             .map_or(1, |p| p.current_num_threads() + 1)
     }
+    /// How many groups of sub-envs step their plants in one shared rapier
+    /// world (one group per thread; see [`crate::plant::EnvBatch`]). Sharing
+    /// changes only the speed, never a result.
+    pub fn shared_worlds(&self) -> usize {
+        self.worlds.iter().filter(|w| w.is_some()).count()
+    }
     /// Observation dimension of every sub-env.
     pub fn obs_dim(&self) -> usize {
         self.obs_dim
@@ -220,10 +243,7 @@ impl VecEnv {
                 slot.episodes = 0;
             }
         }
-        self.run(|slot, _| {
-            start(slot);
-            Ok(Out::default())
-        })?;
+        self.run(|_, _| Ok(None))?;
         self.reset_done = true;
         Ok(&self.obs)
     }
@@ -261,11 +281,11 @@ impl VecEnv {
         }
         self.run(|slot, i| {
             if slot.ended {
-                start(slot);
-                return Ok(Out::default());
+                return Ok(None);
             }
-            let st = slot.env.advance(actions[i] as usize);
-            slot.finish(st, i)
+            let r = slot.env.begin(actions[i] as usize);
+            r.map(Some)
+                .map_err(|source| VecEnvError::Env { index: i, source })
         })
     }
 
@@ -290,11 +310,11 @@ impl VecEnv {
         }
         self.run(|slot, i| {
             if slot.ended {
-                start(slot);
-                return Ok(Out::default());
+                return Ok(None);
             }
-            let st = slot.env.advance_levels(&commands[i * dims..(i + 1) * dims]);
-            slot.finish(st, i)
+            let r = slot.env.begin_levels(&commands[i * dims..(i + 1) * dims]);
+            r.map(Some)
+                .map_err(|source| VecEnvError::Env { index: i, source })
         })
     }
 
@@ -358,27 +378,51 @@ impl VecEnv {
     /// sleeping thread costs tens of µs, as much as stepping 10 rapier envs.
     /// Batches too cheap to share (the reference backend, few envs) run on the
     /// calling thread alone; which way a batch runs never changes a result.
-    fn run<F>(&mut self, f: F) -> Result<(), VecEnvError>
+    fn run<F>(&mut self, begin: F) -> Result<(), VecEnvError>
     where
-        F: Fn(&mut Slot, usize) -> Result<Out, VecEnvError> + Sync,
+        F: Fn(&mut Slot, usize) -> Result<Option<f64>, VecEnvError> + Sync,
     {
         let k = self.obs_dim;
         let n = self.slots.len();
         let threads = self.threads();
         let parallel = threads > 1 && self.ns_per_env * n as f64 > PARALLEL_MIN_NS;
-        let chunk = if parallel { n.div_ceil(threads) } else { n };
+        let chunk = self.group;
         let mut outs = vec![Out::default(); n];
-        let work = |(c, ((slots, obs), outs)): Share| -> Result<(), VecEnvError> {
+        // One group: every sub-env begins its step (or parks, to reset after
+        // it), the group's shared world steps once, every sub-env completes
+        // its step (or resets). Without a shared world `begin` ran the
+        // physics already.
+        let work = |((c, ((slots, obs), outs)), world): (Share, &Option<SharedPhysics>)| {
+            for (j, (slot, out)) in slots.iter_mut().zip(outs.iter_mut()).enumerate() {
+                match begin(slot, c * chunk + j)? {
+                    Some(r) => out.reward = r,
+                    None => {
+                        out.resets = true;
+                        if let Some(w) = world {
+                            w.park(j);
+                        }
+                    }
+                }
+            }
+            if let Some(w) = world {
+                w.step();
+            }
             for (j, ((slot, y), out)) in slots
                 .iter_mut()
                 .zip(obs.chunks_mut(k))
                 .zip(outs.iter_mut())
                 .enumerate()
             {
-                *out = f(slot, c * chunk + j)?;
+                *out = if out.resets {
+                    start(slot);
+                    Out::default()
+                } else {
+                    let st = slot.env.complete(out.reward);
+                    slot.finish(Ok(st), c * chunk + j)?
+                };
                 y.copy_from_slice(slot.env.obs());
             }
-            Ok(())
+            Ok::<(), VecEnvError>(())
         };
         let started = std::time::Instant::now();
         let mut parts = self
@@ -386,7 +430,8 @@ impl VecEnv {
             .chunks_mut(chunk)
             .zip(self.obs.chunks_mut(chunk * k))
             .zip(outs.chunks_mut(chunk))
-            .enumerate();
+            .enumerate()
+            .zip(&self.worlds);
         let first = parts.next().expect("at least one sub-env");
         let result = match (&self.pool, parallel) {
             (Some(pool), true) => {
@@ -397,7 +442,7 @@ impl VecEnv {
                         let (pending, errors, work) = (&pending, &errors, &work);
                         s.spawn(move |_| {
                             let _done = Done(pending);
-                            let c = part.0;
+                            let c = (part.0).0;
                             if let Err(e) = work(part) {
                                 lock(errors).push((c, e));
                             }
@@ -419,10 +464,12 @@ impl VecEnv {
                     mine.and(errs.into_iter().next().map_or(Ok(()), |(_, e)| Err(e)))
                 })
             }
-            _ => work(first),
+            _ => std::iter::once(first).chain(parts).try_for_each(work),
         };
-        // Each thread stepped about `chunk` sub-envs in the elapsed time.
-        let per_env = started.elapsed().as_nanos() as f64 / chunk as f64;
+        // Each thread stepped about `chunk` sub-envs in the elapsed time (the
+        // calling thread alone: all of them).
+        let per_thread = if parallel { chunk } else { n };
+        let per_env = started.elapsed().as_nanos() as f64 / per_thread as f64;
         self.ns_per_env = 0.8 * self.ns_per_env + 0.2 * per_env;
         result?;
         for (i, o) in outs.iter().enumerate() {
@@ -461,87 +508,4 @@ fn start(slot: &mut Slot) {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::plant::Backend;
-
-    fn batch(n: usize, threads: usize) -> VecEnv {
-        let envs = (0..n)
-            .map(|_| Env::open("cartpole", Backend::Rapier).unwrap())
-            .collect();
-        VecEnv::new(envs, threads).unwrap()
-    }
-
-    /// A fixed action schedule over several episodes, returning everything observed.
-    fn trace(v: &mut VecEnv, steps: usize) -> Vec<f64> {
-        let seeds: Vec<u64> = (0..v.len() as u64).map(|i| 7 + i).collect();
-        let mut all = v.reset(Some(&seeds)).unwrap().to_vec();
-        for t in 0..steps {
-            let a: Vec<i64> = (0..v.len())
-                .map(|i| ((t * 7 + i * 3) % 5 % 2) as i64)
-                .collect();
-            v.step(&a).unwrap();
-            all.extend_from_slice(v.obs());
-            all.extend_from_slice(v.rewards());
-            all.extend(v.terminated().iter().map(|&b| b as u8 as f64));
-        }
-        all
-    }
-
-    #[test]
-    fn results_do_not_depend_on_the_thread_count() {
-        let one = trace(&mut batch(5, 1), 120);
-        let two = trace(&mut batch(5, 2), 120);
-        let five = trace(&mut batch(5, 8), 120);
-        assert_eq!(one, two);
-        assert_eq!(one, five);
-    }
-
-    #[test]
-    fn sub_env_replays_a_single_env_with_the_rollout_seeds_and_resets_next_step() {
-        let mut v = batch(3, 2);
-        v.reset(Some(&[10, 11, 12])).unwrap();
-        let mut single = Env::open("cartpole", Backend::Rapier).unwrap();
-        let mut y = single.reset(episode_seed(11, 0));
-        assert_eq!(&v.obs()[4..8], &y[..]);
-        let mut episode = 0;
-        let mut was_over = false;
-        for _ in 0..200 {
-            v.step(&[1, 1, 1]).unwrap();
-            if was_over {
-                episode += 1;
-                y = single.reset(episode_seed(11, episode));
-                assert_eq!(v.rewards()[1], 0.0, "the reset step has reward 0");
-                assert!(!v.terminated()[1] && !v.truncated()[1]);
-            } else {
-                let st = single.step(1).unwrap();
-                y = st.obs;
-                assert_eq!(v.rewards()[1], st.reward);
-                assert_eq!(v.terminated()[1], st.terminated);
-            }
-            assert_eq!(&v.obs()[4..8], &y[..]);
-            was_over = v.terminated()[1] || v.truncated()[1];
-        }
-        assert!(episode >= 3, "pushing right ends episodes quickly");
-    }
-
-    #[test]
-    fn bad_calls_are_errors_that_change_nothing() {
-        let mut v = batch(2, 1);
-        assert_eq!(v.step(&[0, 0]), Err(VecEnvError::NotReset));
-        v.reset(Some(&[1, 2])).unwrap();
-        let before = v.obs().to_vec();
-        assert!(matches!(v.step(&[0]), Err(VecEnvError::Length { .. })));
-        assert!(matches!(
-            v.step(&[0, 2]),
-            Err(VecEnvError::Action { index: 1, .. })
-        ));
-        assert!(matches!(v.step(&[-1, 0]), Err(VecEnvError::Action { .. })));
-        assert_eq!(v.obs(), &before[..]);
-        assert!(matches!(
-            v.reset(Some(&[1])),
-            Err(VecEnvError::Length { .. })
-        ));
-        assert!(matches!(VecEnv::new(vec![], 1), Err(VecEnvError::Empty)));
-    }
-}
+mod tests;
