@@ -259,3 +259,63 @@ fn eval_batch_flag_changes_nothing_but_speed() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--batch"), "{}", stderr(&o));
 }
+
+/// A copy driven to non-finite numbers (x₀ beyond f32's range: rapier sees
+/// inf) diverges exactly as a plant alone does, the copies beside it do not
+/// notice, and its next reset brings it back to the trajectory it runs alone.
+#[test]
+fn a_diverging_copy_leaves_the_shared_world_intact() {
+    let spec = Arc::new(spec::resolve("double-cartpole").unwrap());
+    let noise = NoiseConfig::default();
+    let n = 3;
+    let mut batch = EnvBatch::new(spec.clone(), Backend::Rapier, &noise, n).unwrap();
+    assert!(batch.is_shared());
+    let mut alone: Vec<Env> = (0..n)
+        .map(|_| Env::new(spec.clone(), Backend::Rapier, &noise).unwrap())
+        .collect();
+    let mut huge = vec![0.0; spec.model().states.len()];
+    huge[0] = 1e300;
+    let mut diverged = 0;
+    for round in 0..3u64 {
+        for (k, env) in alone.iter_mut().enumerate() {
+            if k == 1 && round == 0 {
+                batch.env_mut(k).reset_to(&huge, 5).unwrap();
+                env.reset_to(&huge, 5).unwrap();
+            } else {
+                batch.env_mut(k).reset(round * 10 + k as u64);
+                env.reset(round * 10 + k as u64);
+            }
+        }
+        let mut live = vec![true; n];
+        for t in 0..200 {
+            let mut rewards = vec![0.0; n];
+            for k in 0..n {
+                if live[k] {
+                    rewards[k] = batch.begin(k, t % 2).unwrap();
+                } else {
+                    batch.park(k);
+                }
+            }
+            batch.step_physics();
+            for (k, env) in alone.iter_mut().enumerate() {
+                if !live[k] {
+                    continue;
+                }
+                let o = batch.complete(k, rewards[k]);
+                let p = env.advance(t % 2).unwrap();
+                assert_eq!(o, p, "round {round} env {k} step {t}");
+                assert_eq!(
+                    batch.env(k).true_state(),
+                    env.true_state(),
+                    "round {round} env {k} step {t}"
+                );
+                diverged += usize::from(o.diverged);
+                live[k] = !(o.terminated || o.truncated);
+            }
+            if !live.iter().any(|l| *l) {
+                break;
+            }
+        }
+    }
+    assert_eq!(diverged, 1, "the huge start should diverge once");
+}

@@ -11,7 +11,9 @@
 //! read only its own links. Each copy is reset on its own, by restoring its
 //! multibodies and free bodies as built, so an episode in a shared world is
 //! bit-for-bit the episode a plant in its own world runs (tested per plant in
-//! `tests/batched_eval.rs`).
+//! `tests/batched_eval.rs`), also after a copy diverged: rapier quarantines
+//! a non-finite body (disables it) without touching the others, and the
+//! copy's reset enables it again.
 
 use rapier2d::prelude::*;
 
@@ -104,6 +106,15 @@ impl SharedWorld {
     /// Copy `k`: restores its bodies and multibodies as built, then writes x_0.
     pub fn reset(&mut self, k: usize, state: &[f64]) {
         let w = &mut self.world;
+        // rapier disables (quarantines) a body whose pose or velocity went
+        // non-finite; its own world would be restored whole at a reset, so
+        // bring the copy's bodies back here.
+        for h in &self.copies[k].body_handles {
+            let rb = &mut w.bodies[*h];
+            if !rb.is_enabled() {
+                rb.set_enabled(true);
+            }
+        }
         for (h, pose, lv, av) in &self.pristine[k].bodies {
             let rb = &mut w.bodies[*h];
             rb.set_position(*pose, true);
