@@ -7,14 +7,16 @@
 //! steps; the difference between the two is what the learner (policy forward
 //! and backward, the critic, sampling, the update) adds per step. Both run in
 //! this process, one after the other, so their ratio is meaningful even on a
-//! noisy machine where absolute figures are not.
+//! noisy machine where absolute figures are not. [`batched_plant_step`] is
+//! the plant's step with envs in lock-step, as batched evaluation and the
+//! vector env run it.
 
 use std::sync::Arc;
 use std::time::Instant;
 
-use crate::episode::{NoObserver, RandomActor, Start, run_episode};
+use crate::episode::{Actor, NoObserver, RandomActor, Start, run_episode};
 use crate::noise::NoiseConfig;
-use crate::plant::{Backend, Env, PlantSpec};
+use crate::plant::{Backend, Env, EnvBatch, PlantSpec};
 use crate::rng;
 use crate::train::{self, TrainConfig, resolve};
 
@@ -44,6 +46,74 @@ pub fn plant_step(
     while steps < min_steps.max(1) {
         steps += run_episode(&mut env, &mut actor, Start::Seed(seed), &mut NoObserver)?.length;
         seed += 1;
+    }
+    Ok(StepCost {
+        us_per_step: t0.elapsed().as_secs_f64() * 1e6 / steps as f64,
+        steps,
+    })
+}
+
+/// Envs per batch in [`batched_plant_step`]: [`crate::eval::EVAL_BATCH`], what evaluation runs.
+pub const BATCH: usize = crate::eval::EVAL_BATCH;
+
+/// Like [`plant_step`], with `batch` envs stepped in lock-step (their plants
+/// in one shared rapier world when the plant allows it; see
+/// [`crate::plant::EnvBatch`]): the cost per env step that batched evaluation
+/// and the vector env pay. Each env resets (seeds 1, 2, …) when its episode
+/// ends; at least `min_steps` env steps are timed, after one warm-up episode per env.
+pub fn batched_plant_step(
+    spec: &Arc<PlantSpec>,
+    backend: Backend,
+    min_steps: usize,
+    batch: usize,
+) -> anyhow::Result<StepCost> {
+    let n = batch.max(1);
+    let mut envs = EnvBatch::new(spec.clone(), backend, &NoiseConfig::default(), n)?;
+    let mut actors: Vec<RandomActor> = (0..n)
+        .map(|k| RandomActor::for_plant(rng::stream(k as u64, "bench-actions"), spec))
+        .collect();
+    let width = spec.action_box().map_or(0, |b| b.low.len());
+    let mut command = vec![0.0; width];
+    let mut rewards = vec![0.0; n];
+    let mut obs = vec![Vec::new(); n];
+    let mut seed = 0;
+    for (k, o) in obs.iter_mut().enumerate() {
+        *o = envs.env_mut(k).reset(seed);
+        seed += 1;
+    }
+    let mut ended = 0;
+    let mut steps = 0;
+    let mut t0 = Instant::now();
+    // The first `n` episode ends are the warm-up; the clock restarts after them.
+    while ended < n || steps < min_steps.max(1) {
+        for (k, (a, r)) in actors.iter_mut().zip(&mut rewards).enumerate() {
+            let t = envs.env(k).t();
+            *r = if width > 0 {
+                a.act_levels(&obs[k], t, &mut command)?;
+                envs.begin_levels(k, &command)?
+            } else {
+                let action = a.act(&obs[k], t)?;
+                envs.begin(k, action)?
+            };
+        }
+        envs.step_physics();
+        for (k, r) in rewards.iter().enumerate() {
+            let o = envs.complete(k, *r);
+            if ended >= n {
+                steps += 1;
+            }
+            if o.terminated || o.truncated {
+                ended += 1;
+                if ended == n {
+                    t0 = Instant::now();
+                    steps = 0;
+                }
+                obs[k] = envs.env_mut(k).reset(seed);
+                seed += 1;
+            } else {
+                obs[k].copy_from_slice(envs.env(k).obs());
+            }
+        }
     }
     Ok(StepCost {
         us_per_step: t0.elapsed().as_secs_f64() * 1e6 / steps as f64,

@@ -29,6 +29,10 @@ fn bench_reports_plant_and_training_cost_per_step() {
     assert_eq!(row["plant"], "cartpole");
     assert!(row["plant_step"]["steps"].as_u64().unwrap() >= 200);
     assert!(row["plant_step"]["us_per_step"].as_f64().unwrap() > 0.0);
+    let batched = &row["batched_plant_step"];
+    assert_eq!(batched["batch"], 16, "{row}");
+    assert!(batched["steps"].as_u64().unwrap() >= 200, "{row}");
+    assert!(batched["us_per_step"].as_f64().unwrap() > 0.0, "{row}");
     let training = row["training"].as_array().unwrap();
     assert_eq!(training.len(), 2);
     for (t, agent) in training.iter().zip(["mlp-64", "vqc-paper"]) {
@@ -85,6 +89,7 @@ fn bench_table_marks_agents_that_do_not_fit_a_plant() {
     assert!(o.status.success(), "{}", stderr(&o));
     let s = stdout(&o);
     assert!(s.contains("plant step") && s.contains("acrobot"), "{s}");
+    assert!(s.contains("batch of 16"), "{s}");
     assert!(s.contains("n/a: vqc-paper on acrobot: readout z0"), "{s}");
 }
 

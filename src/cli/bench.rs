@@ -13,7 +13,9 @@ use cpsbench::plant::{Backend, spec};
 #[derive(Debug, Args)]
 #[command(after_help = "\
 For each plant, in one process and one after the other: the plant's own step (uniformly random
-actions through the full Env step, resets included), then a whole training run of each agent
+actions through the full Env step, resets included), the same step with 16 envs in lock-step
+(\"batch of 16\": their plants share one rapier world unless the plant has contact bodies, as in
+batched evaluation and the vector env), then a whole training run of each agent
 preset, divided by its environment steps. \"learner\" is the difference: what the policy's
 forward and backward passes, the critic, sampling and the update add per step. Absolute figures
 move with the machine's load; the ratios within one run are what to compare. On plants with
@@ -71,6 +73,8 @@ pub enum BackendArg {
 struct Row {
     plant: String,
     plant_step: cost::StepCost,
+    /// The plant's step with [`cost::BATCH`] envs in lock-step.
+    batched: cost::StepCost,
     /// Per agent, in `--agents` order: its cost, or why it does not apply here.
     training: Vec<Result<cost::TrainCost, String>>,
 }
@@ -110,7 +114,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     let bar = if a.quiet {
         ProgressBar::hidden()
     } else {
-        ProgressBar::new((specs.len() * (1 + a.agents.len())) as u64 * a.repeat)
+        ProgressBar::new((specs.len() * (2 + a.agents.len())) as u64 * a.repeat)
     };
     bar.set_style(
         ProgressStyle::with_template("{bar:30} {pos}/{len} {msg} [{elapsed_precise}]")
@@ -119,10 +123,23 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     let mut rows = Vec::new();
     for (s, fits) in &specs {
         let mut plant_runs = Vec::new();
+        let mut batched_runs = Vec::new();
         let mut train_runs: Vec<Vec<cost::TrainCost>> = vec![Vec::new(); a.agents.len()];
         for _ in 0..a.repeat {
             bar.set_message(format!("{}: plant step", s.name()));
             plant_runs.push(cost::plant_step(s, backend, a.steps as usize)?);
+            bar.inc(1);
+            bar.set_message(format!(
+                "{}: plant step, batch of {}",
+                s.name(),
+                cost::BATCH
+            ));
+            batched_runs.push(cost::batched_plant_step(
+                s,
+                backend,
+                a.steps as usize,
+                cost::BATCH,
+            )?);
             bar.inc(1);
             for ((ag, fit), runs) in a.agents.iter().zip(fits).zip(&mut train_runs) {
                 bar.set_message(format!("{}: training {ag}", s.name()));
@@ -143,6 +160,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
         rows.push(Row {
             plant: s.name().to_string(),
             plant_step: median_by(plant_runs, |c| c.us_per_step),
+            batched: median_by(batched_runs, |c| c.us_per_step),
             training,
         });
     }
@@ -178,6 +196,11 @@ fn json(rows: &[Row], agents: &[String]) -> serde_json::Value {
             serde_json::json!({
                 "plant": r.plant,
                 "plant_step": r.plant_step,
+                "batched_plant_step": {
+                    "batch": cost::BATCH,
+                    "us_per_step": r.batched.us_per_step,
+                    "steps": r.batched.steps,
+                },
                 "training": training,
             })
         })
@@ -199,16 +222,22 @@ fn table(rows: &[Row], agents: &[String], episodes: u64, repeat: u64) -> String 
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "µs per environment step (medians of {repeat} interleaved runs): the plant alone, then training ({episodes} episodes) = plant + learner"
+        "µs per environment step (medians of {repeat} interleaved runs): the plant alone, the plant with {} envs in lock-step, then training ({episodes} episodes) = plant + learner",
+        cost::BATCH
     );
     let w = rows.iter().map(|r| r.plant.len()).max().unwrap_or(5).max(5);
-    let _ = write!(s, "{:w$}  {:>10}", "plant", "plant step");
+    let batch = format!("batch of {}", cost::BATCH);
+    let _ = write!(s, "{:w$}  {:>10}  {batch:>11}", "plant", "plant step");
     for ag in agents {
         let _ = write!(s, "  {:>28}", format!("{ag}: train (learner)"));
     }
     s.push('\n');
     for r in rows {
-        let _ = write!(s, "{:w$}  {:>10.2}", r.plant, r.plant_step.us_per_step);
+        let _ = write!(
+            s,
+            "{:w$}  {:>10.2}  {:>11.2}",
+            r.plant, r.plant_step.us_per_step, r.batched.us_per_step
+        );
         for t in &r.training {
             let cell = match t {
                 Ok(t) => {

@@ -24,22 +24,27 @@ struct Flight {
     reward: f64,
 }
 
-/// Runs episodes `0..episodes` of `setup` with `batch` envs in lock-step;
+/// `batch` envs of `setup`'s condition.
+pub(super) fn envs(setup: &EvalSetup, batch: usize) -> anyhow::Result<EnvBatch> {
+    let noise = NoiseConfig {
+        sigma: setup.sigma,
+        ..setup.base_noise.clone()
+    };
+    EnvBatch::new(setup.spec.clone(), setup.backend, &noise, batch)
+}
+
+/// Runs episodes `0..episodes` of `setup` on the envs of `envs` in lock-step;
 /// the results in episode order.
 pub(super) fn run(
     policy: &mut dyn Inference,
     setup: &EvalSetup,
     episodes: usize,
-    batch: usize,
+    mut envs: EnvBatch,
 ) -> anyhow::Result<Vec<Episode>> {
     if let Some(h) = &setup.hardware {
         policy.set_gate_noise(h.noise)?;
     }
-    let noise = NoiseConfig {
-        sigma: setup.sigma,
-        ..setup.base_noise.clone()
-    };
-    let mut envs = EnvBatch::new(setup.spec.clone(), setup.backend, &noise, batch)?;
+    let batch = envs.len();
     let width = setup.spec.action_box().map_or(0, |b| b.low.len());
     let mut command = vec![0.0; width];
     let mut done: Vec<Option<Episode>> = vec![None; episodes];

@@ -16,7 +16,7 @@ use crate::episode::{
 };
 use crate::noise::NoiseConfig;
 use crate::plant::spec::SuccessRule;
-use crate::plant::{Backend, Env, PlantSpec};
+use crate::plant::{Backend, Env, EnvBatch, PlantSpec};
 use crate::policy::Inference;
 use crate::policy::quantum::GateNoise;
 use crate::rng;
@@ -209,7 +209,8 @@ pub fn evaluate(
 ///
 /// Every episode draws from its own seeded streams and runs on its own copy
 /// of the plant, so the summary is bit-for-bit the same for every `batch`.
-/// A policy that keeps state within an episode (a PID) runs one episode at a time.
+/// A policy that keeps state within an episode (a PID) runs one episode at a
+/// time, and so does every plant whose copies cannot share a rapier world.
 pub fn evaluate_batched(
     policy: &mut dyn Inference,
     setup: &EvalSetup,
@@ -224,13 +225,22 @@ pub fn evaluate_batched(
     } else {
         batch.clamp(1, episodes)
     };
-    let runs = if batch == 1 {
-        let mut env = setup.env()?;
-        (0..episodes)
-            .map(|e| evaluate_episode(policy, &mut env, setup, e, &mut NoObserver))
-            .collect::<anyhow::Result<Vec<_>>>()?
+    // Lock-step pays only where the plants share a world: elsewhere (contact
+    // plants, model mismatch, the reference backend) it measured ~5% slower
+    // than one episode at a time, with the same results.
+    let shared = if batch > 1 {
+        Some(lockstep::envs(setup, batch)?).filter(EnvBatch::is_shared)
     } else {
-        lockstep::run(policy, setup, episodes, batch)?
+        None
+    };
+    let runs = match shared {
+        Some(envs) => lockstep::run(policy, setup, episodes, envs)?,
+        None => {
+            let mut env = setup.env()?;
+            (0..episodes)
+                .map(|e| evaluate_episode(policy, &mut env, setup, e, &mut NoObserver))
+                .collect::<anyhow::Result<Vec<_>>>()?
+        }
     };
     let mut returns = Vec::with_capacity(episodes);
     let mut lengths = Vec::with_capacity(episodes);
