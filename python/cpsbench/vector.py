@@ -80,6 +80,15 @@ class CpsbenchVectorEnv(VectorEnv):
         """Worker threads stepping the sub-envs."""
         return self._native.threads()
 
+    @property
+    def shared_worlds(self) -> int:
+        """How many groups of sub-envs (one group per thread) step their plants
+        in one shared rapier world, paying the physics pipeline's fixed cost once
+        per group instead of once per sub-env. Plants with contact bodies, model
+        mismatch and the reference backend keep a world per sub-env. Sharing
+        changes the speed only, never a result."""
+        return self._native.shared_worlds()
+
     def _infos(self) -> dict[str, Any]:
         mask = np.ones(self.num_envs, dtype=np.bool_)
         return {

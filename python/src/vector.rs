@@ -88,6 +88,11 @@ impl NativeVecEnv {
         self.lock().threads()
     }
 
+    /// Groups of sub-envs (one per thread) whose plants share one rapier world.
+    fn shared_worlds(&self) -> usize {
+        self.lock().shared_worlds()
+    }
+
     /// `[low, high]` per observation dimension, as delivered.
     fn observation_bounds(&self) -> Vec<[f64; 2]> {
         self.lock().env(0).observation_bounds().to_vec()

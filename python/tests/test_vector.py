@@ -43,11 +43,13 @@ def test_gymnasium_make_vec_uses_the_rust_vector_env():
     assert obs.shape == (3, 6)
 
 
-@pytest.mark.parametrize("plant", ["cartpole", "ball-beam"])
-def test_results_do_not_depend_on_the_thread_count(plant):
-    one = rollout(cpsbench.make_vec(plant, num_envs=6, threads=1))
-    two = rollout(cpsbench.make_vec(plant, num_envs=6, threads=2))
-    many = rollout(cpsbench.make_vec(plant, num_envs=6, threads=6))
+@pytest.mark.parametrize("plant, worlds", [("cartpole", (1, 2, 0)), ("ball-beam", (0, 0, 0))])
+def test_results_do_not_depend_on_the_thread_count(plant, worlds):
+    # cartpole: one shared world of 6, two of 3, none (a group per sub-env);
+    # ball-beam has contact bodies and never shares.
+    envs = [cpsbench.make_vec(plant, num_envs=6, threads=t) for t in (1, 2, 6)]
+    assert tuple(e.shared_worlds for e in envs) == worlds
+    one, two, many = (rollout(e) for e in envs)
     np.testing.assert_array_equal(one, two)
     np.testing.assert_array_equal(one, many)
 
