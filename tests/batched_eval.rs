@@ -46,6 +46,16 @@ fn setup(spec: &Arc<PlantSpec>, backend: Backend, noise: NoiseConfig) -> EvalSet
     }
 }
 
+/// `n` envs of `spec` in one shared world, and `n` envs with a world each.
+fn shared_and_alone(spec: &Arc<PlantSpec>, noise: &NoiseConfig, n: usize) -> (EnvBatch, Vec<Env>) {
+    let batch = EnvBatch::new(spec.clone(), Backend::Rapier, noise, n).unwrap();
+    assert!(batch.is_shared(), "{}", spec.name());
+    let alone = (0..n)
+        .map(|_| Env::new(spec.clone(), Backend::Rapier, noise).unwrap())
+        .collect();
+    (batch, alone)
+}
+
 fn builtin_specs() -> Vec<Arc<PlantSpec>> {
     spec::builtin()
         .iter()
@@ -137,11 +147,7 @@ fn a_copy_in_a_shared_world_runs_the_trajectory_it_runs_alone() {
         }
         let noise = hard_noise(&spec, Backend::Rapier);
         let n = 3;
-        let mut batch = EnvBatch::new(spec.clone(), Backend::Rapier, &noise, n).unwrap();
-        assert!(batch.is_shared());
-        let mut alone: Vec<Env> = (0..n)
-            .map(|_| Env::new(spec.clone(), Backend::Rapier, &noise).unwrap())
-            .collect();
+        let (mut batch, mut alone) = shared_and_alone(&spec, &noise, n);
         let width = spec.action_box().map_or(0, |b| b.low.len());
         let mut rngs: Vec<_> = (0..n).map(|k| rng::stream(k as u64, "acts")).collect();
         let mut episode = vec![0u64; n];
@@ -268,11 +274,7 @@ fn a_diverging_copy_leaves_the_shared_world_intact() {
     let spec = Arc::new(spec::resolve("double-cartpole").unwrap());
     let noise = NoiseConfig::default();
     let n = 3;
-    let mut batch = EnvBatch::new(spec.clone(), Backend::Rapier, &noise, n).unwrap();
-    assert!(batch.is_shared());
-    let mut alone: Vec<Env> = (0..n)
-        .map(|_| Env::new(spec.clone(), Backend::Rapier, &noise).unwrap())
-        .collect();
+    let (mut batch, mut alone) = shared_and_alone(&spec, &noise, n);
     let mut huge = vec![0.0; spec.model().states.len()];
     huge[0] = 1e300;
     let mut diverged = 0;

@@ -167,8 +167,8 @@ pub enum Start<'a> {
     State(&'a [f64], u64),
 }
 
-/// The outcome of one episode.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// The outcome of one episode (`Default`: an episode not yet stepped).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Episode {
     /// Undiscounted return Σ r_t.
     pub ret: f64,
@@ -197,14 +197,7 @@ pub fn run_episode(
     };
     observer.on_reset(env);
     actor.begin_episode();
-    let mut ep = Episode {
-        ret: 0.0,
-        length: 0,
-        terminated: false,
-        truncated: false,
-        diverged: false,
-        violations: 0,
-    };
+    let mut ep = Episode::default();
     // Allocated per episode, not per step; empty on a discrete plant.
     let mut command = vec![0.0; env.spec().action_box().map_or(0, |b| b.low.len())];
     let continuous = !command.is_empty();

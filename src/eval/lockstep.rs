@@ -116,14 +116,7 @@ fn launch(
             ReadoutStream::Own(rng::stream(s, "eval-readout")),
             setup.greedy,
         ),
-        ep: Episode {
-            ret: 0.0,
-            length: 0,
-            terminated: false,
-            truncated: false,
-            diverged: false,
-            violations: 0,
-        },
+        ep: Episode::default(),
         obs,
         reward: 0.0,
     })
