@@ -321,3 +321,26 @@ fn a_diverging_copy_leaves_the_shared_world_intact() {
     }
     assert_eq!(diverged, 1, "the huge start should diverge once");
 }
+
+/// The README's `EnvBatch` example, as written there.
+#[test]
+fn readme_env_batch_example_runs() -> anyhow::Result<()> {
+    let spec = std::sync::Arc::new(spec::resolve("cartpole")?);
+    let mut envs = EnvBatch::new(spec, Backend::Rapier, &Default::default(), 16)?;
+    for k in 0..envs.len() {
+        envs.env_mut(k).reset(k as u64);
+    }
+    let rewards: Vec<f64> = (0..envs.len())
+        .map(|k| envs.begin(k, k % 2))
+        .collect::<Result<_, _>>()?;
+    envs.step_physics(); // one pipeline step for all 16
+    let outcomes: Vec<_> = rewards
+        .iter()
+        .enumerate()
+        .map(|(k, r)| envs.complete(k, *r))
+        .collect();
+    assert!(envs.is_shared());
+    assert_eq!(outcomes.len(), 16);
+    assert!(outcomes.iter().all(|o| o.reward == 1.0 && !o.terminated));
+    Ok(())
+}

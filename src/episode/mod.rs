@@ -7,7 +7,9 @@
 //! ```
 //!
 //! Training, evaluation, `rollout` and recordings all run episodes through
-//! [`run_episode`]; what differs between them is only who acts (a sampling
+//! [`run_episode`] (evaluation, for speed, runs the same steps for many
+//! episodes in lock-step: `eval::evaluate_batched`, tested to give exactly
+//! what this engine gives); what differs between them is only who acts (a sampling
 //! policy that keeps its activations for the update, a greedy policy, a random
 //! or scripted controller) and who watches (the trainer's reward buffer, the
 //! recorder, the CSV dump). A new kind of agent is one [`Actor`]; a new kind of
