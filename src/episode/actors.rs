@@ -63,13 +63,7 @@ impl PolicyDraws {
     /// The policy's output for `obs` at step `t` into `self.logits`, after
     /// refusing a non-finite observation.
     fn forward(&mut self, policy: &mut dyn Inference, obs: &[f64], t: usize) -> anyhow::Result<()> {
-        // A policy fed NaN still returns confident-looking outputs: refuse.
-        if let Some(i) = obs.iter().position(|x| !x.is_finite()) {
-            anyhow::bail!(
-                "observation {i} at step {t} is {}: not a number a policy can act on (a sensor fault or noise overflowed it, or the plant diverged); refusing to act on it",
-                obs[i]
-            );
-        }
+        check_obs(obs, t)?;
         let noise = match &mut self.readout {
             ReadoutStream::Own(r) => r,
             ReadoutStream::SharedWithActions => &mut self.actions,
@@ -86,6 +80,24 @@ impl PolicyDraws {
         t: usize,
     ) -> anyhow::Result<usize> {
         self.forward(policy, obs, t)?;
+        self.choose(policy, t)
+    }
+
+    /// [`PolicyDraws::act`] with the policy's `logits` for this step already
+    /// computed (by [`Inference::logits_rows`], after [`check_obs`]).
+    pub fn act_with(
+        &mut self,
+        policy: &dyn Inference,
+        logits: &[f64],
+        t: usize,
+    ) -> anyhow::Result<usize> {
+        self.logits.copy_from_slice(logits);
+        self.choose(policy, t)
+    }
+
+    /// The action from `self.logits`: refused if not numbers, else π = softmax,
+    /// then its argmax or a draw from the action stream.
+    fn choose(&mut self, policy: &dyn Inference, t: usize) -> anyhow::Result<usize> {
         // A model brought from elsewhere can answer NaN (or fail to run): refuse, as for NaN input.
         if self
             .logits
@@ -140,6 +152,18 @@ impl PolicyDraws {
         }
         Ok(())
     }
+}
+
+/// Refuses a non-finite observation: a policy fed NaN still returns
+/// confident-looking outputs.
+pub fn check_obs(obs: &[f64], t: usize) -> anyhow::Result<()> {
+    if let Some(i) = obs.iter().position(|x| !x.is_finite()) {
+        anyhow::bail!(
+            "observation {i} at step {t} is {}: not a number a policy can act on (a sensor fault or noise overflowed it, or the plant diverged); refusing to act on it",
+            obs[i]
+        );
+    }
+    Ok(())
 }
 
 impl Actor for PolicyActor<'_> {

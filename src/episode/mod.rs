@@ -23,7 +23,7 @@ mod actors;
 mod dump;
 
 pub use actors::{
-    ConstantActor, PolicyActor, PolicyDraws, RandomActor, ReadoutStream, ScriptedActor,
+    ConstantActor, PolicyActor, PolicyDraws, RandomActor, ReadoutStream, ScriptedActor, check_obs,
 };
 pub use dump::Dump;
 

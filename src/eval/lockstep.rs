@@ -6,7 +6,7 @@
 //! its own seed, exactly as [`super::evaluate_episode`] draws them, so
 //! which env runs it and when changes nothing.
 
-use crate::episode::{Episode, PolicyDraws, ReadoutStream};
+use crate::episode::{Episode, PolicyDraws, ReadoutStream, check_obs};
 use crate::noise::NoiseConfig;
 use crate::plant::EnvBatch;
 use crate::policy::Inference;
@@ -53,7 +53,38 @@ pub(super) fn run(
     for k in 0..batch {
         flights.push(launch(policy, setup, &mut envs, k, &mut next, episodes));
     }
+    // One policy call for every episode in flight, where the policy batches.
+    let k_out = policy.num_actions();
+    let (mut rows, mut logits) = (Vec::new(), Vec::new());
     while flights.iter().any(Option::is_some) {
+        if width == 0 {
+            rows.clear();
+            for f in flights.iter().flatten() {
+                check_obs(&f.obs, f.ep.length)?;
+                rows.extend_from_slice(&f.obs);
+            }
+            logits.resize(rows.len() / setup.spec.obs_dim() * k_out, 0.0);
+            if policy.logits_rows(&rows, &mut logits) {
+                let mut rows_out = logits.chunks_exact(k_out);
+                for (k, slot) in flights.iter_mut().enumerate() {
+                    let Some(f) = slot else { continue };
+                    let l = rows_out.next().expect("one row per flight");
+                    let action = f.draws.act_with(policy, l, f.ep.length)?;
+                    f.reward = envs.begin(k, action)?;
+                }
+                envs.step_physics();
+                complete_round(
+                    policy,
+                    setup,
+                    &mut envs,
+                    &mut flights,
+                    &mut done,
+                    &mut next,
+                    episodes,
+                );
+                continue;
+            }
+        }
         for (k, slot) in flights.iter_mut().enumerate() {
             let Some(f) = slot else { continue };
             f.reward = if width > 0 {
@@ -66,28 +97,50 @@ pub(super) fn run(
             };
         }
         envs.step_physics();
-        for (k, slot) in flights.iter_mut().enumerate() {
-            let Some(f) = slot.as_mut() else {
-                continue;
-            };
-            let st = envs.complete(k, f.reward);
-            f.ep.ret += st.reward;
-            f.ep.length += 1;
-            f.ep.violations += usize::from(st.violated);
-            f.obs.copy_from_slice(envs.env(k).obs());
-            if st.terminated || st.truncated {
-                f.ep.terminated = st.terminated;
-                f.ep.truncated = st.truncated;
-                f.ep.diverged = st.diverged;
-                done[f.e] = Some(f.ep);
-                *slot = launch(policy, setup, &mut envs, k, &mut next, episodes);
-            }
-        }
+        complete_round(
+            policy,
+            setup,
+            &mut envs,
+            &mut flights,
+            &mut done,
+            &mut next,
+            episodes,
+        );
     }
     Ok(done
         .into_iter()
         .map(|d| d.expect("every episode ran"))
         .collect())
+}
+
+/// The second half of a round: every env in flight completes its step; an
+/// ended episode is filed and its env starts the next one.
+fn complete_round(
+    policy: &mut dyn Inference,
+    setup: &EvalSetup,
+    envs: &mut EnvBatch,
+    flights: &mut [Option<Flight>],
+    done: &mut [Option<Episode>],
+    next: &mut usize,
+    episodes: usize,
+) {
+    for (k, slot) in flights.iter_mut().enumerate() {
+        let Some(f) = slot.as_mut() else {
+            continue;
+        };
+        let st = envs.complete(k, f.reward);
+        f.ep.ret += st.reward;
+        f.ep.length += 1;
+        f.ep.violations += usize::from(st.violated);
+        f.obs.copy_from_slice(envs.env(k).obs());
+        if st.terminated || st.truncated {
+            f.ep.terminated = st.terminated;
+            f.ep.truncated = st.truncated;
+            f.ep.diverged = st.diverged;
+            done[f.e] = Some(f.ep);
+            *slot = launch(policy, setup, envs, k, next, episodes);
+        }
+    }
 }
 
 /// Starts the next episode not yet run on env `k`, or parks the env when none is left.

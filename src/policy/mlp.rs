@@ -33,10 +33,15 @@ pub struct Mlp {
     /// Scratch of the episode backward (T × h each), kept between updates.
     batch_g2: Vec<f64>,
     batch_g1: Vec<f64>,
+    /// Scratch of the many-observation forward (n × h each).
+    rows1: Vec<f64>,
+    rows2: Vec<f64>,
 }
 
 #[path = "mlp_batch.rs"]
 mod batch;
+#[path = "mlp_rows.rs"]
+mod rows;
 
 impl Mlp {
     /// Parameter count for input `d`, width `h`, outputs `k`.
@@ -76,6 +81,8 @@ impl Mlp {
             g1: vec![0.0; h],
             batch_g2: Vec::new(),
             batch_g1: Vec::new(),
+            rows1: Vec::new(),
+            rows2: Vec::new(),
         })
     }
 
@@ -263,6 +270,10 @@ impl Inference for Mlp {
     }
     fn logits(&mut self, obs: &[f64], _noise: Option<&mut Rng>, logits: &mut [f64]) {
         self.forward(obs, logits);
+    }
+    fn logits_rows(&mut self, obs: &[f64], logits: &mut [f64]) -> bool {
+        self.forward_rows(obs, logits);
+        true
     }
 }
 

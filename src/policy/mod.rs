@@ -86,6 +86,15 @@ pub trait Inference: Send {
     /// stateless and ignore it.
     fn reset_state(&mut self) {}
 
+    /// [`Inference::logits`] for n observations at once, for a policy whose
+    /// logits draw no randomness: `obs` is n × obs_dim, `logits` n ×
+    /// num_actions, and row r must be bit-for-bit what `logits` gives for
+    /// observation r alone. Returns `false`, writing nothing, for a policy
+    /// that does not batch (the default); the caller then asks row by row.
+    fn logits_rows(&mut self, _obs: &[f64], _logits: &mut [f64]) -> bool {
+        false
+    }
+
     /// Whether the policy carries state from step to step within an episode
     /// (a PID's integrator). Lock-step evaluation lends one policy to many
     /// episodes at once, so it runs such a policy one episode at a time.
