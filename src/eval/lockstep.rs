@@ -53,46 +53,34 @@ pub(super) fn run(
     for k in 0..batch {
         flights.push(launch(policy, setup, &mut envs, k, &mut next, episodes));
     }
-    // One policy call for every episode in flight, where the policy batches.
+    // One policy call for every episode in flight, where the policy batches
+    // (asked once; a policy that answers `false` is asked row by row after).
     let k_out = policy.num_actions();
     let (mut rows, mut logits) = (Vec::new(), Vec::new());
+    let mut try_rows = width == 0;
     while flights.iter().any(Option::is_some) {
-        if width == 0 {
+        if try_rows {
             rows.clear();
             for f in flights.iter().flatten() {
                 check_obs(&f.obs, f.ep.length)?;
                 rows.extend_from_slice(&f.obs);
             }
             logits.resize(rows.len() / setup.spec.obs_dim() * k_out, 0.0);
-            if policy.logits_rows(&rows, &mut logits) {
-                let mut rows_out = logits.chunks_exact(k_out);
-                for (k, slot) in flights.iter_mut().enumerate() {
-                    let Some(f) = slot else { continue };
-                    let l = rows_out.next().expect("one row per flight");
-                    let action = f.draws.act_with(policy, l, f.ep.length)?;
-                    f.reward = envs.begin(k, action)?;
-                }
-                envs.step_physics();
-                complete_round(
-                    policy,
-                    setup,
-                    &mut envs,
-                    &mut flights,
-                    &mut done,
-                    &mut next,
-                    episodes,
-                );
-                continue;
-            }
+            try_rows = policy.logits_rows(&rows, &mut logits);
         }
+        let mut rows_out = logits.chunks_exact(k_out.max(1));
         for (k, slot) in flights.iter_mut().enumerate() {
             let Some(f) = slot else { continue };
-            f.reward = if width > 0 {
-                f.draws
-                    .act_levels(policy, &f.obs, f.ep.length, &mut command)?;
+            let t = f.ep.length;
+            f.reward = if try_rows {
+                let l = rows_out.next().expect("one row per flight");
+                let action = f.draws.act_with(policy, l, t)?;
+                envs.begin(k, action)?
+            } else if width > 0 {
+                f.draws.act_levels(policy, &f.obs, t, &mut command)?;
                 envs.begin_levels(k, &command)?
             } else {
-                let action = f.draws.act(policy, &f.obs, f.ep.length)?;
+                let action = f.draws.act(policy, &f.obs, t)?;
                 envs.begin(k, action)?
             };
         }
