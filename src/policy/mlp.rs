@@ -102,25 +102,89 @@ impl Mlp {
         [w1, b1, w2, b2, w3, b3]
     }
 
+    /// One observation's forward pass, on the widest vector unit available.
     fn forward(&mut self, s: &[f64], out: &mut [f64]) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if has_avx2() {
+                // SAFETY: the CPU supports AVX2 (checked at run time).
+                return unsafe { self.forward_avx2(s, out) };
+            }
+        }
+        self.forward_body(s, out)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn forward_avx2(&mut self, s: &[f64], out: &mut [f64]) {
+        self.forward_body(s, out)
+    }
+
+    /// The forward pass, compiled whole on each path so the dot products and
+    /// tanh inline (a call per unit cost ~15% of the pass). Units are computed
+    /// two at a time ([`dot2_body`]: each unit's sum in [`dot_body`]'s order,
+    /// the hidden activations loaded once for both), so every path gives the
+    /// same bits as a dot product per unit.
+    #[inline(always)]
+    fn forward_body(&mut self, s: &[f64], out: &mut [f64]) {
         let (d, h, k) = (self.d, self.h, self.k);
         let [w1, b1, w2, b2, w3, b3] = self.offsets();
-        let p = &self.params;
+        let Mlp {
+            params: p, h1, h2, ..
+        } = self;
         for i in 0..h {
             let row = &p[w1 + i * d..w1 + (i + 1) * d];
-            self.h1[i] = p[b1 + i] + row.iter().zip(s).map(|(w, x)| w * x).sum::<f64>();
+            h1[i] = p[b1 + i] + row.iter().zip(s).map(|(w, x)| w * x).sum::<f64>();
         }
-        tanh_slice(&mut self.h1);
-        for i in 0..h {
-            let row = &p[w2 + i * h..w2 + (i + 1) * h];
-            self.h2[i] = p[b2 + i] + dot(row, &self.h1);
-        }
-        tanh_slice(&mut self.h2);
-        for (j, o) in out.iter_mut().enumerate().take(k) {
-            let row = &p[w3 + j * h..w3 + (j + 1) * h];
-            *o = p[b3 + j] + dot(row, &self.h2);
+        tanh_slice_body(h1);
+        dense_pairs(p, w2, b2, h1, h2);
+        tanh_slice_body(h2);
+        dense_pairs(p, w3, b3, h2, &mut out[..k]);
+    }
+}
+
+/// `y = W x + b` for the dense layer whose weights (row-major, one row per
+/// entry of `y`) start at `w` and biases at `b` in `p`: rows two at a time.
+#[inline(always)]
+fn dense_pairs(p: &[f64], w: usize, b: usize, x: &[f64], y: &mut [f64]) {
+    let n = x.len();
+    let row = |j: usize| &p[w + j * n..w + (j + 1) * n];
+    let mut j = 0;
+    while j + 2 <= y.len() {
+        let (u, v) = dot2_body(row(j), row(j + 1), x);
+        y[j] = p[b + j] + u;
+        y[j + 1] = p[b + j + 1] + v;
+        j += 2;
+    }
+    if j < y.len() {
+        y[j] = p[b + j] + dot_body(row(j), x);
+    }
+}
+
+/// `(dot_body(a, x), dot_body(b, x))`, bit-for-bit, in one pass over `x`.
+#[inline(always)]
+fn dot2_body(a: &[f64], b: &[f64], x: &[f64]) -> (f64, f64) {
+    let (mut acc_a, mut acc_b) = ([0.0f64; 16], [0.0f64; 16]);
+    let (ca, cb, cx) = (a.chunks_exact(16), b.chunks_exact(16), x.chunks_exact(16));
+    let (ra, rb, rx) = (ca.remainder(), cb.remainder(), cx.remainder());
+    for ((p, q), y) in ca.zip(cb).zip(cx) {
+        for l in 0..16 {
+            acc_a[l] += p[l] * y[l];
+            acc_b[l] += q[l] * y[l];
         }
     }
+    for w in [8, 4, 2, 1] {
+        for l in 0..w {
+            acc_a[l] += acc_a[l + w];
+            acc_b[l] += acc_b[l + w];
+        }
+    }
+    let (mut u, mut v) = (acc_a[0], acc_b[0]);
+    for ((p, q), y) in ra.iter().zip(rb).zip(rx) {
+        u += p * y;
+        v += q * y;
+    }
+    (u, v)
 }
 
 /// Dot product with 16 independent accumulators.
@@ -152,14 +216,16 @@ fn dot_body(a: &[f64], b: &[f64]) -> f64 {
     s
 }
 
-#[cfg(target_arch = "x86_64")]
+// The stand-alone dot product and tanh below are the passes' building blocks
+// compiled on their own: the tests hold the inlined passes to them.
+#[cfg(all(test, target_arch = "x86_64"))]
 #[target_feature(enable = "avx2")]
 fn dot_avx2(a: &[f64], b: &[f64]) -> f64 {
     // Same code, compiled with 4-wide vectors; no FMA, so bit-identical to the portable path.
     dot_body(a, b)
 }
 
-#[inline]
+#[cfg(test)]
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     #[cfg(target_arch = "x86_64")]
     {
@@ -229,13 +295,14 @@ fn tanh_slice_body(z: &mut [f64]) {
     }
 }
 
-#[cfg(target_arch = "x86_64")]
+#[cfg(all(test, target_arch = "x86_64"))]
 #[target_feature(enable = "avx2")]
 fn tanh_slice_avx2(z: &mut [f64]) {
     tanh_slice_body(z)
 }
 
 /// tanh of every element of `z`, on the widest vector unit available (same results on all paths).
+#[cfg(test)]
 fn tanh_slice(z: &mut [f64]) {
     #[cfg(target_arch = "x86_64")]
     {
@@ -442,6 +509,58 @@ mod tests {
             let naive: f64 = a.iter().zip(&b).map(|(x, y)| x * y).sum();
             assert!((dot(&a, &b) - naive).abs() < 1e-12);
             assert_eq!(dot(&a, &b).to_bits(), dot_body(&a, &b).to_bits());
+        }
+    }
+
+    /// The paired dot product and the forward built on it give exactly the
+    /// bits of one [`dot`] per unit (the forward as it was before pairing),
+    /// for widths that fill, miss and straddle the 16 lanes and odd outputs.
+    #[test]
+    fn paired_units_equal_a_dot_per_unit_bit_for_bit() {
+        let mut r = rng::stream(6, "dot2");
+        for n in [1usize, 3, 16, 17, 33, 64] {
+            let v =
+                |r: &mut Rng| -> Vec<f64> { (0..n).map(|_| rng::uniform(r, -2.0, 2.0)).collect() };
+            let (a, b, x) = (v(&mut r), v(&mut r), v(&mut r));
+            let (u, w) = dot2_body(&a, &b, &x);
+            assert_eq!(u.to_bits(), dot(&a, &x).to_bits(), "n {n}");
+            assert_eq!(w.to_bits(), dot(&b, &x).to_bits(), "n {n}");
+        }
+        for (d, h, k) in [(4, 64, 2), (3, 33, 3), (2, 17, 1)] {
+            let mut m = Mlp::new(d, h, k, &mut r);
+            let s: Vec<f64> = (0..d).map(|_| rng::uniform(&mut r, -3.0, 3.0)).collect();
+            let [w1, b1, w2, b2, w3, b3] = m.offsets();
+            let p = m.params.clone();
+            let mut h1: Vec<f64> = (0..h)
+                .map(|i| {
+                    p[b1 + i]
+                        + p[w1 + i * d..][..d]
+                            .iter()
+                            .zip(&s)
+                            .map(|(w, x)| w * x)
+                            .sum::<f64>()
+                })
+                .collect();
+            tanh_slice(&mut h1);
+            let mut h2: Vec<f64> = (0..h)
+                .map(|i| p[b2 + i] + dot(&p[w2 + i * h..][..h], &h1))
+                .collect();
+            tanh_slice(&mut h2);
+            let want: Vec<u64> = (0..k)
+                .map(|j| (p[b3 + j] + dot(&p[w3 + j * h..][..h], &h2)).to_bits())
+                .collect();
+            let (mut fast, mut portable) = (vec![0.0; k], vec![0.0; k]);
+            m.forward(&s, &mut fast);
+            m.forward_body(&s, &mut portable);
+            assert_eq!(
+                fast.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                want,
+                "d {d} h {h} k {k}"
+            );
+            assert_eq!(
+                portable.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                want
+            );
         }
     }
 

@@ -8,16 +8,36 @@
 //! observation. Between two policy calls of an evaluation the rapier step
 //! runs and pushes the 32 KB hidden-layer matrix out of L1.
 
-use super::{Mlp, dot, tanh_slice};
+#[cfg(target_arch = "x86_64")]
+use super::has_avx2;
+use super::{Mlp, dot_body, dot2_body, tanh_slice_body};
 
 impl Mlp {
     /// Forward pass of the n = `s.len() / d` observations `s` (n × d) into
     /// `out` (n × k); row r is bit-for-bit `forward(&s[r·d..], ..)`.
     pub(super) fn forward_rows(&mut self, s: &[f64], out: &mut [f64]) {
+        let n = s.len() / self.d.max(1);
+        assert_eq!(s.len(), n * self.d, "observations length");
+        assert_eq!(out.len(), n * self.k, "logits length");
+        #[cfg(target_arch = "x86_64")]
+        {
+            if has_avx2() {
+                // SAFETY: the CPU supports AVX2 (checked at run time).
+                return unsafe { self.forward_rows_avx2(s, out, n) };
+            }
+        }
+        self.forward_rows_body(s, out, n)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn forward_rows_avx2(&mut self, s: &[f64], out: &mut [f64], n: usize) {
+        self.forward_rows_body(s, out, n)
+    }
+
+    #[inline(always)]
+    fn forward_rows_body(&mut self, s: &[f64], out: &mut [f64], n: usize) {
         let (d, h, k) = (self.d, self.h, self.k);
-        let n = s.len() / d.max(1);
-        assert_eq!(s.len(), n * d, "observations length");
-        assert_eq!(out.len(), n * k, "logits length");
         let [w1, b1, w2, b2, w3, b3] = self.offsets();
         let p = &self.params;
         let (a1, a2) = (&mut self.rows1, &mut self.rows2);
@@ -30,22 +50,36 @@ impl Mlp {
             }
         }
         for z in a1.chunks_exact_mut(h) {
-            tanh_slice(z);
+            tanh_slice_body(z);
         }
-        for i in 0..h {
-            let row = &p[w2 + i * h..w2 + (i + 1) * h];
-            for (r, x) in a1.chunks_exact(h).enumerate() {
-                a2[r * h + i] = p[b2 + i] + dot(row, x);
-            }
-        }
+        dense_rows(p, w2, b2, a1, h, a2, h);
         for z in a2.chunks_exact_mut(h) {
-            tanh_slice(z);
+            tanh_slice_body(z);
         }
-        for j in 0..k {
-            let row = &p[w3 + j * h..w3 + (j + 1) * h];
-            for (r, x) in a2.chunks_exact(h).enumerate() {
-                out[r * k + j] = p[b3 + j] + dot(row, x);
-            }
+        dense_rows(p, w3, b3, a2, h, out, k);
+    }
+}
+
+/// `y_r = W x_r + b` for every row r of `x` (rows of `n` inputs) into `y`
+/// (rows of `m` outputs), weights row-major at `w`, biases at `b` in `p`:
+/// weight rows two at a time, each pair read once for all rows, each unit's
+/// sum [`dot_body`]'s.
+#[inline(always)]
+fn dense_rows(p: &[f64], w: usize, b: usize, x: &[f64], n: usize, y: &mut [f64], m: usize) {
+    let row = |j: usize| &p[w + j * n..w + (j + 1) * n];
+    let mut j = 0;
+    while j + 2 <= m {
+        let (wa, wb) = (row(j), row(j + 1));
+        for (r, xr) in x.chunks_exact(n).enumerate() {
+            let (u, v) = dot2_body(wa, wb, xr);
+            y[r * m + j] = p[b + j] + u;
+            y[r * m + j + 1] = p[b + j + 1] + v;
+        }
+        j += 2;
+    }
+    if j < m {
+        for (r, xr) in x.chunks_exact(n).enumerate() {
+            y[r * m + j] = p[b + j] + dot_body(row(j), xr);
         }
     }
 }

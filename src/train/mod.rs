@@ -102,6 +102,17 @@ struct Trajectory {
     commands: Vec<f64>,
 }
 
+impl Trajectory {
+    /// Empties every buffer, keeping its capacity.
+    fn clear(&mut self) {
+        self.obs.clear();
+        self.probs.clear();
+        self.cache.clear();
+        self.actions.clear();
+        self.commands.clear();
+    }
+}
+
 /// The training actor: aₜ ~ π(·|sₜ), keeping sₜ, π(·|sₜ), aₜ and the policy's
 /// activations, so the update needs no second forward pass.
 pub struct SamplingActor<'a> {
@@ -170,6 +181,7 @@ impl episode::Observer for Rewards {
 }
 
 /// One episode of a batch: what the actor kept and what the env paid.
+#[derive(Default)]
 struct Collected {
     tr: Trajectory,
     rewards: Vec<f64>,
@@ -221,21 +233,31 @@ pub fn train(
     let start = Instant::now();
     let mut env_steps = 0usize;
     let mut e = 0usize;
+    // Buffers of the last batch, refilled by the next: an episode's activation
+    // cache is T × 2h floats (½ MB for a 500-step MLP-64 episode), and growing
+    // it afresh every episode spent ~8% of a training step in page faults and copies.
+    let mut spare: Vec<Collected> = Vec::new();
     while e < cfg.episodes {
         let n = cfg.batch_episodes.min(cfg.episodes - e);
         let lr = cfg.lr * cfg.lr_decay.powi(e as i32);
         // 1. Collect the batch.
         let mut batch = Vec::with_capacity(n);
         for ep in e..e + n {
+            let Collected {
+                mut tr,
+                rewards: mut paid,
+            } = spare.pop().unwrap_or_default();
+            tr.clear();
+            paid.clear();
             let mut actor = SamplingActor {
                 logits: vec![0.0; policy.num_actions()],
                 probs: vec![0.0; policy.num_actions()],
                 policy: policy.as_mut(),
                 actions: &mut act_rng,
                 readout: &mut readout_rng,
-                tr: Trajectory::default(),
+                tr,
             };
-            let mut rewards = Rewards::default();
+            let mut rewards = Rewards(paid);
             let from = Start::Seed(train_episode_seed(cfg.seed, ep));
             let _: Episode = match observer.episode_observer(ep) {
                 Some(o) => {
@@ -279,6 +301,7 @@ pub fn train(
             observer.episode_done(&row);
             log.push(row);
         }
+        spare.extend(batch);
         e += n;
     }
     let baseline_params = value.as_ref().map_or(0, |v| v.net.num_params());
