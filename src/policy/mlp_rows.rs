@@ -12,6 +12,10 @@
 use super::has_avx2;
 use super::{Mlp, dot_body, dot2_body, tanh_slice_body};
 
+/// Rows per block of [`Mlp::forward_rows_cached`]: 16 rows of two 64-wide
+/// hidden layers are 16 KB, beside the 32 KB hidden-layer matrix.
+const ROW_BLOCK: usize = 16;
+
 impl Mlp {
     /// Forward pass of the n = `s.len() / d` observations `s` (n × d) into
     /// `out` (n × k); row r is bit-for-bit `forward(&s[r·d..], ..)`.
@@ -27,6 +31,27 @@ impl Mlp {
             }
         }
         self.forward_rows_body(s, out, n)
+    }
+
+    /// [`forward_rows`](Self::forward_rows) of every observation in `s` that
+    /// also writes each row's activation cache (`cache_len` floats per row,
+    /// laid out as `logits_cached` lays them), so a value baseline evaluated
+    /// over a whole episode backpropagates from the same activations. Rows go
+    /// through in blocks of [`ROW_BLOCK`] to keep the hidden activations in L1.
+    pub(crate) fn forward_rows_cached(&mut self, s: &[f64], out: &mut [f64], cache: &mut [f64]) {
+        let (d, h, k) = (self.d, self.h, self.k);
+        let n = s.len() / d.max(1);
+        assert_eq!(cache.len(), n * 2 * h, "cache length");
+        for (b, rows) in s.chunks(ROW_BLOCK * d).enumerate() {
+            let r0 = b * ROW_BLOCK;
+            let m = rows.len() / d.max(1);
+            self.forward_rows(rows, &mut out[r0 * k..(r0 + m) * k]);
+            for r in 0..m {
+                let c = &mut cache[(r0 + r) * 2 * h..(r0 + r + 1) * 2 * h];
+                c[..h].copy_from_slice(&self.rows1[r * h..(r + 1) * h]);
+                c[h..].copy_from_slice(&self.rows2[r * h..(r + 1) * h]);
+            }
+        }
     }
 
     #[cfg(target_arch = "x86_64")]
@@ -88,6 +113,34 @@ fn dense_rows(p: &[f64], w: usize, b: usize, x: &[f64], n: usize, y: &mut [f64],
 mod tests {
     use super::Mlp;
     use crate::rng;
+
+    /// The cached rows give the one-row `logits_cached` output and cache
+    /// bit-for-bit, across block boundaries (1 … 40 rows).
+    #[test]
+    fn cached_rows_equal_logits_cached_bit_for_bit() {
+        use crate::policy::Policy;
+        let mut r = rng::stream(10, "rows-cache");
+        let mut m = Mlp::new(4, 64, 1, &mut r);
+        let cl = m.cache_len();
+        for n in [1usize, 15, 16, 17, 40] {
+            let s: Vec<f64> = (0..n * 4)
+                .map(|_| rng::uniform(&mut r, -3.0, 3.0))
+                .collect();
+            let (mut out, mut cache) = (vec![f64::NAN; n], vec![f64::NAN; n * cl]);
+            m.forward_rows_cached(&s, &mut out, &mut cache);
+            for (t, x) in s.chunks_exact(4).enumerate() {
+                let (mut one, mut c) = ([0.0], vec![0.0; cl]);
+                m.logits_cached(x, None, &mut one, &mut c);
+                assert_eq!(one[0].to_bits(), out[t].to_bits(), "n {n} row {t}");
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(
+                    bits(&c),
+                    bits(&cache[t * cl..(t + 1) * cl]),
+                    "n {n} row {t}"
+                );
+            }
+        }
+    }
 
     /// Every row bit-for-bit the one-observation forward, for widths that do
     /// and do not fill the 16-lane dot product, and for 1 … 17 rows.

@@ -346,28 +346,24 @@ fn advantages(
                 .collect()
         }
         (Baseline::Value, Some(v)) => {
-            // V(sₜ) once per step, keeping the activations: the value update
-            // (same parameters) backpropagates from them.
+            // V(sₜ) for a whole episode at once (bit-for-bit the one-step
+            // forward), keeping the activations: the value update (same
+            // parameters) backpropagates from them.
             let d = v.net.obs_dim();
             let vc = v.net.cache_len();
             v.pred.clear();
             v.cache.clear();
-            let mut out = [0.0];
             let mut adv = Vec::with_capacity(batch.len());
             for (c, g) in batch.iter().zip(returns) {
-                let mut a = Vec::with_capacity(g.len());
-                for (t, gt) in g.iter().enumerate() {
-                    let c0 = v.cache.len();
-                    v.cache.resize(c0 + vc, 0.0);
-                    v.net.logits_cached(
-                        &c.tr.obs[t * d..(t + 1) * d],
-                        None,
-                        &mut out,
-                        &mut v.cache[c0..],
-                    );
-                    v.pred.push(out[0]);
-                    a.push(gt - out[0]);
-                }
+                let (p0, c0, steps) = (v.pred.len(), v.cache.len(), g.len());
+                v.pred.resize(p0 + steps, 0.0);
+                v.cache.resize(c0 + steps * vc, 0.0);
+                v.net.forward_rows_cached(
+                    &c.tr.obs[..steps * d],
+                    &mut v.pred[p0..],
+                    &mut v.cache[c0..],
+                );
+                let a: Vec<f64> = g.iter().zip(&v.pred[p0..]).map(|(gt, p)| gt - p).collect();
                 adv.push(a);
             }
             adv
