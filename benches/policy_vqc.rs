@@ -3,6 +3,10 @@
 //! itself) with adjoint differentiation and with the parameter-shift rule,
 //! over d = 4..10 qubits and L = 1..5 layers.
 //!
+//! `vqc_update/d{d}_L3/{recompute,cached}` is the trainer's update-time
+//! gradient alone: `backward` (forward again, then adjoint) against
+//! `backward_cached` resuming from the states the acting forward saved.
+//!
 //! The `density_*` groups time the noisy density-matrix simulator alone (the
 //! paper-sized circuit, re-uploading, a device-like noise model): one
 //! forward pass at 4 and 8 qubits, and forward plus a full parameter-shift
@@ -79,6 +83,39 @@ fn bench(c: &mut Criterion) {
         }
         g.finish();
     }
+
+    let mut g = c.benchmark_group("vqc_update");
+    for d in [4usize, 6] {
+        let mut p = policy(d, 3, GradMethod::Adjoint);
+        let obs = observations(d);
+        let mut logits = [0.0; 2];
+        let caches: Vec<Vec<f64>> = obs
+            .iter()
+            .map(|o| {
+                let mut c = vec![0.0; p.cache_len()];
+                p.logits_cached(o, None, &mut logits, &mut c);
+                c
+            })
+            .collect();
+        let mut grad = vec![0.0; p.num_params()];
+        let dlogits = [0.4, -0.4];
+        let mut i = 0;
+        g.bench_function(BenchmarkId::new(format!("d{d}_L3"), "recompute"), |b| {
+            b.iter(|| {
+                i = (i + 1) % obs.len();
+                p.backward(black_box(&obs[i]), &dlogits, &mut grad);
+                black_box(grad[0])
+            })
+        });
+        g.bench_function(BenchmarkId::new(format!("d{d}_L3"), "cached"), |b| {
+            b.iter(|| {
+                i = (i + 1) % obs.len();
+                p.backward_cached(black_box(&obs[i]), &caches[i], &dlogits, &mut grad);
+                black_box(grad[0])
+            })
+        });
+    }
+    g.finish();
 }
 
 fn bench_density(c: &mut Criterion) {

@@ -236,13 +236,66 @@ impl Circuit {
         grad_theta: &mut [f64],
         grad_angles: &mut [f64],
     ) {
+        self.gradient_from(
+            None,
+            angles,
+            theta,
+            weights,
+            method,
+            expvals,
+            grad_theta,
+            grad_angles,
+        )
+    }
+
+    /// Floats [`Circuit::save_states`] writes: φ_0 … φ_{L−1}, re and im of each amplitude.
+    pub fn states_len(&self) -> usize {
+        2 * self.layers * self.dim
+    }
+
+    /// Copies the states φ_0 … φ_{L−1} of the last forward pass (by
+    /// [`Circuit::expectations`] or [`Circuit::gradient`]) into `out`
+    /// ([`Circuit::states_len`] floats), for [`Circuit::gradient_from`].
+    pub fn save_states(&self, out: &mut [f64]) {
+        assert_eq!(out.len(), self.states_len(), "states buffer length");
+        for (c, o) in self.states.iter().zip(out.chunks_exact_mut(2)) {
+            o[0] = c.re;
+            o[1] = c.im;
+        }
+    }
+
+    /// [`Circuit::gradient`], resuming from `states` saved by
+    /// [`Circuit::save_states`] after a forward pass at these same `angles`
+    /// and `theta` instead of running the forward pass again (`None` runs
+    /// it). The states are what that forward pass would compute, so the
+    /// outputs are bit-for-bit those of [`Circuit::gradient`].
+    #[allow(clippy::too_many_arguments)]
+    pub fn gradient_from(
+        &mut self,
+        states: Option<&[f64]>,
+        angles: &[f64],
+        theta: &[f64],
+        weights: &[f64],
+        method: GradMethod,
+        expvals: &mut [f64],
+        grad_theta: &mut [f64],
+        grad_angles: &mut [f64],
+    ) {
         let k = self.observables.len();
         assert_eq!(weights.len(), k, "weights length");
         assert_eq!(expvals.len(), k, "expectation buffer length");
         assert_eq!(grad_theta.len(), self.num_theta(), "grad_theta length");
         assert_eq!(grad_angles.len(), self.num_angles(), "grad_angles length");
         self.prepare(angles, theta);
-        self.forward();
+        match states {
+            Some(saved) => {
+                assert_eq!(saved.len(), self.states_len(), "states buffer length");
+                for (c, v) in self.states.iter_mut().zip(saved.chunks_exact(2)) {
+                    *c = C64::new(v[0], v[1]);
+                }
+            }
+            None => self.forward(),
+        }
         self.write_expectations(expvals);
         self.build_hdiag(weights);
         match method {

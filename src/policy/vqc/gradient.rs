@@ -11,6 +11,20 @@ impl Vqc {
     /// `Σⱼ dlogits[j] · ∂logitsⱼ/∂params` at `obs` to `grad`: exact
     /// expectations, without shot noise, but under the gate noise if any.
     pub(super) fn vjp(&mut self, obs: &[f64], dlogits: &[f64], grad: &mut [f64]) {
+        self.vjp_from(obs, None, dlogits, grad)
+    }
+
+    /// [`Vqc::vjp`] resuming the statevector circuit from `states` its
+    /// forward pass at `obs` saved (`Circuit::save_states`, same parameters),
+    /// bit-for-bit the same gradient without the second forward pass. The
+    /// density-matrix simulator (gate noise) ignores them and recomputes.
+    pub(super) fn vjp_from(
+        &mut self,
+        obs: &[f64],
+        states: Option<&[f64]>,
+        dlogits: &[f64],
+        grad: &mut [f64],
+    ) {
         assert_eq!(dlogits.len(), self.num_actions, "dlogits length");
         assert_eq!(grad.len(), self.params.len(), "gradient length");
         self.encode(obs);
@@ -34,7 +48,8 @@ impl Vqc {
                 &mut self.grad_theta,
                 &mut self.grad_angles,
             ),
-            None => self.circuit.gradient(
+            None => self.circuit.gradient_from(
+                states,
                 &self.angles,
                 theta,
                 &self.obs_weights,

@@ -325,4 +325,39 @@ impl Policy for Vqc {
     fn backward(&mut self, obs: &[f64], dlogits: &[f64], grad: &mut [f64]) {
         self.vjp(obs, dlogits, grad);
     }
+
+    /// The statevector circuit's states φ_0 … φ_{L−1} per step, so the
+    /// update's adjoint resumes from them; none under gate noise (the
+    /// density matrix recomputes) or past [`STATES_CACHE_MAX`] floats.
+    fn cache_len(&self) -> usize {
+        let n = self.circuit.states_len();
+        if self.mixed.is_none() && n <= STATES_CACHE_MAX {
+            n
+        } else {
+            0
+        }
+    }
+
+    fn logits_cached(
+        &mut self,
+        obs: &[f64],
+        noise: Option<&mut Rng>,
+        logits: &mut [f64],
+        cache: &mut [f64],
+    ) {
+        self.forward(obs, noise, logits);
+        if !cache.is_empty() {
+            self.circuit.save_states(cache);
+        }
+    }
+
+    fn backward_cached(&mut self, obs: &[f64], cache: &[f64], dlogits: &[f64], grad: &mut [f64]) {
+        let states = (!cache.is_empty()).then_some(cache);
+        self.vjp_from(obs, states, dlogits, grad);
+    }
 }
+
+/// Largest per-step states cache, in floats (32 KB: 7 qubits at 4 layers,
+/// 9 qubits at 1): a 500-step episode then keeps at most 16 MB; wider
+/// circuits recompute their forward pass in the update instead.
+const STATES_CACHE_MAX: usize = 4096;

@@ -261,3 +261,52 @@ fn noise_models() {
     assert_eq!(g1, g2);
     assert_eq!(gauss.last_readout().unwrap(), &before[..]);
 }
+
+/// The update's gradient resumed from the states the acting forward saved is
+/// bit-for-bit the gradient that reruns the forward pass, for both gradient
+/// methods, with and without re-uploading and input scaling, with readout
+/// noise drawn while acting; under gate noise nothing is cached.
+#[test]
+fn cached_states_give_the_recomputed_gradient_bit_for_bit() {
+    let mut r = rng::stream(4, "vqc-cache");
+    for grad in [GradMethod::Adjoint, GradMethod::ParameterShift] {
+        for (reupload, input_scaling, readout, k) in [
+            (false, false, Readout::Z0, 2),
+            (true, true, Readout::PerAction, 3),
+        ] {
+            let cfg = VqcConfig {
+                reupload,
+                input_scaling,
+                readout,
+                grad,
+                shot_noise: 0.05,
+                ..Default::default()
+            };
+            let mut v = Vqc::new(4, k, &[2.4, 3.0, 0.21, 3.0], &cfg, &mut r).unwrap();
+            assert_eq!(v.cache_len(), 2 * 3 * 16);
+            for _ in 0..5 {
+                let obs: Vec<f64> = (0..4).map(|_| rng::uniform(&mut r, -2.0, 2.0)).collect();
+                let dl: Vec<f64> = (0..k).map(|_| rng::uniform(&mut r, -1.0, 1.0)).collect();
+                let (mut logits, mut cache) = (vec![0.0; k], vec![f64::NAN; v.cache_len()]);
+                let mut noise = rng::stream(1, "readout");
+                v.logits_cached(&obs, Some(&mut noise), &mut logits, &mut cache);
+                // Another observation in between, as the next step of an episode.
+                v.logits(&[0.3, -0.1, 0.05, 1.0], None, &mut logits);
+                let (mut cached, mut fresh) =
+                    (vec![0.0; v.num_params()], vec![0.0; v.num_params()]);
+                v.backward_cached(&obs, &cache, &dl, &mut cached);
+                v.backward(&obs, &dl, &mut fresh);
+                let bits = |g: &[f64]| g.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&cached), bits(&fresh), "{grad:?} reupload {reupload}");
+            }
+        }
+    }
+    let noisy = VqcConfig {
+        gate_noise: GateNoise {
+            p1: 0.01,
+            ..GateNoise::NONE
+        },
+        ..Default::default()
+    };
+    assert_eq!(paper(noisy).cache_len(), 0);
+}
