@@ -26,9 +26,9 @@ use std::sync::Arc;
 use super::Study;
 use super::stats::{self, Bootstrap, Interval};
 use super::tables::{per_seed, table1_sigma};
-use crate::episode::{NoObserver, PolicyActor, RandomActor, ReadoutStream, Start, run_episode};
-use crate::eval::eval_episode_seed;
-use crate::plant::{Backend, Env, spec};
+use crate::episode::{NoObserver, RandomActor, Start, run_episode};
+use crate::eval::{self, EvalSetup, eval_episode_seed};
+use crate::plant::{Backend, Env, PlantSpec, spec};
 use crate::rng;
 
 /// The two anchors of one plant.
@@ -63,45 +63,32 @@ pub struct Normalized {
     pub agents: Vec<(String, AgentScores)>,
 }
 
-/// Mean of `episode(env, seed)` over `episodes` evaluation episode seeds on `plant`.
-fn mean_return(
-    plant: &str,
-    backend: Backend,
-    episodes: usize,
-    mut episode: impl FnMut(&mut Env, u64) -> anyhow::Result<f64>,
-) -> anyhow::Result<f64> {
-    let spec = Arc::new(spec::resolve(plant)?);
-    let mut env = Env::new(spec, backend, &Default::default())?;
-    let mut total = 0.0;
-    for e in 0..episodes {
-        total += episode(&mut env, eval_episode_seed(0, 0, e))?;
-    }
-    Ok(total / episodes.max(1) as f64)
-}
-
 /// The anchors of `plant` (a name or plant file) on `backend` over `episodes` episodes.
+///
+/// The random policy and each controller run on a thread of their own, and a
+/// controller's episodes run through [`eval::evaluate`] (in lock-step where the
+/// plant's copies share a rapier world; a PID one at a time): each anchor's
+/// episodes and their sum are those of running them one after another, so
+/// the anchors do not depend on either (`cpsbench report` spent ~70% of its
+/// time here one episode at a time).
 pub fn anchors(plant: &str, backend: Backend, episodes: usize) -> anyhow::Result<Anchors> {
-    let spec = spec::resolve(plant)?;
+    let spec = Arc::new(spec::resolve(plant)?);
     let name = spec.model().name.clone();
-    let random = mean_return(plant, backend, episodes, |env, s| {
-        let mut actor = RandomActor::for_plant(rng::stream(s, "random-actions"), &spec);
-        Ok(run_episode(env, &mut actor, Start::Seed(s), &mut NoObserver)?.ret)
-    })?;
+    let (random, controllers) = std::thread::scope(|scope| {
+        let random = scope.spawn(|| random_return(&spec, backend, episodes));
+        let controllers: Vec<_> = crate::control::CONTROLLERS
+            .iter()
+            .map(|&c| scope.spawn(|| controller_return(c, &spec, backend, episodes)))
+            .collect();
+        let controllers: Vec<anyhow::Result<Option<f64>>> =
+            controllers.into_iter().map(join).collect();
+        (join(random), controllers)
+    });
+    let random = random?;
     let mut classical: Option<(String, f64)> = None;
-    for name in crate::control::CONTROLLERS {
+    for (name, r) in crate::control::CONTROLLERS.iter().zip(controllers) {
         // A controller the plant has no settings for is simply not an anchor.
-        let Ok(mut c) = crate::control::build(name, &spec, backend) else {
-            continue;
-        };
-        let r = mean_return(plant, backend, episodes, |env, s| {
-            let mut actor = PolicyActor::new(
-                c.as_mut(),
-                rng::stream(s, "controller-actions"),
-                ReadoutStream::SharedWithActions,
-                true,
-            );
-            Ok(run_episode(env, &mut actor, Start::Seed(s), &mut NoObserver)?.ret)
-        })?;
+        let Some(r) = r? else { continue };
         if classical.as_ref().is_none_or(|(_, best)| r > *best) {
             classical = Some((name.to_string(), r));
         }
@@ -111,6 +98,50 @@ pub fn anchors(plant: &str, backend: Backend, episodes: usize) -> anyhow::Result
         random,
         classical,
     })
+}
+
+/// The thread's result; its panic, if it panicked, goes on in the caller.
+fn join<T>(h: std::thread::ScopedJoinHandle<'_, T>) -> T {
+    h.join().unwrap_or_else(|p| std::panic::resume_unwind(p))
+}
+
+/// Mean return of uniformly random actions over the evaluation episode seeds.
+fn random_return(spec: &Arc<PlantSpec>, backend: Backend, episodes: usize) -> anyhow::Result<f64> {
+    let mut env = Env::new(spec.clone(), backend, &Default::default())?;
+    let mut total = 0.0;
+    for e in 0..episodes {
+        let s = eval_episode_seed(0, 0, e);
+        let mut actor = RandomActor::for_plant(rng::stream(s, "random-actions"), spec);
+        total += run_episode(&mut env, &mut actor, Start::Seed(s), &mut NoObserver)?.ret;
+    }
+    Ok(total / episodes.max(1) as f64)
+}
+
+/// Greedy mean return of controller `name` over the evaluation episode seeds
+/// (evaluation seed 0, σ = 0); `None` if the plant has no settings for it.
+fn controller_return(
+    name: &str,
+    spec: &Arc<PlantSpec>,
+    backend: Backend,
+    episodes: usize,
+) -> anyhow::Result<Option<f64>> {
+    let Ok(mut c) = crate::control::build(name, spec, backend) else {
+        return Ok(None);
+    };
+    let setup = EvalSetup {
+        spec: spec.clone(),
+        backend,
+        base_noise: Default::default(),
+        sigma: 0.0,
+        sigma_index: 0,
+        seed: 0,
+        greedy: true,
+        hardware: None,
+        challenge: String::new(),
+    };
+    Ok(Some(
+        eval::evaluate(c.as_mut(), &setup, episodes.max(1))?.mean_return,
+    ))
 }
 
 /// The normalised scores of every agent of `study`.
@@ -235,4 +266,53 @@ pub fn section(n: &Normalized, study: &Study, stem: &str) -> String {
         "\n![normalised performance profile]({stem}.png)\n\nThe profile: for each agent, the fraction of its (plant, seed) runs with a normalised score ≥ τ."
     );
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::episode::{PolicyActor, ReadoutStream};
+
+    /// Each anchor equals, bit for bit, its episodes run one after another on
+    /// one env (the way they were computed before threads and lock-step):
+    /// CartPole (LQR and PID: one runs in lock-step, one alone), a swing-up
+    /// plant with the energy controller, and a contact plant (no sharing).
+    #[test]
+    fn anchors_equal_their_episodes_run_one_by_one() {
+        let episodes = 24;
+        for plant in ["cartpole", "pendulum", "ball-beam"] {
+            let spec = Arc::new(spec::resolve(plant).unwrap());
+            let a = anchors(plant, Backend::Rapier, episodes).unwrap();
+            let mut best: Option<(String, f64)> = None;
+            for name in crate::control::CONTROLLERS {
+                let Ok(mut c) = crate::control::build(name, &spec, Backend::Rapier) else {
+                    continue;
+                };
+                let mut env = Env::new(spec.clone(), Backend::Rapier, &Default::default()).unwrap();
+                let mut total = 0.0;
+                for e in 0..episodes {
+                    let s = eval_episode_seed(0, 0, e);
+                    let mut actor = PolicyActor::new(
+                        c.as_mut(),
+                        rng::stream(s, "controller-actions"),
+                        ReadoutStream::SharedWithActions,
+                        true,
+                    );
+                    total += run_episode(&mut env, &mut actor, Start::Seed(s), &mut NoObserver)
+                        .unwrap()
+                        .ret;
+                }
+                let r = total / episodes as f64;
+                if best.as_ref().is_none_or(|(_, b)| r > *b) {
+                    best = Some((name.to_string(), r));
+                }
+            }
+            let want = best.map(|(n, r)| (n, r.to_bits()));
+            let got = a.classical.map(|(n, r)| (n, r.to_bits()));
+            assert_eq!(got, want, "{plant}");
+            assert!(want.is_some(), "{plant} has a controller anchor");
+            let random = random_return(&spec, Backend::Rapier, episodes).unwrap();
+            assert_eq!(a.random.to_bits(), random.to_bits(), "{plant}");
+        }
+    }
 }
