@@ -9,6 +9,10 @@
 //! register-blocked episode backward, bit-identical to the loop). The value
 //! critic (k = 1) takes the same path.
 //!
+//! `mlp_rows/h` is lock-step evaluation's policy call: the 16 observations
+//! of a round in one `logits_rows`, reported per observation (compare with
+//! `mlp/forward/h`).
+//!
 //! `adam/step/n` is one Adam update of n parameters (the paper MLP's 4,610 and
 //! its critic's 4,545 are updated once per batch of episodes).
 //!
@@ -59,6 +63,30 @@ fn bench(c: &mut Criterion) {
                 p.logits_cached(black_box(&obs[i]), None, &mut logits, &mut cache);
                 p.backward_cached(&obs[i], &cache, &[0.3, -0.3], &mut grad);
                 black_box(grad[0])
+            })
+        });
+    }
+    g.finish();
+
+    // Lock-step evaluation's round: 16 observations in one call, per observation.
+    const ROWS: usize = 16;
+    let mut g = c.benchmark_group("mlp_rows");
+    g.measurement_time(Duration::from_millis(800))
+        .warm_up_time(Duration::from_millis(200))
+        .sample_size(30)
+        .throughput(criterion::Throughput::Elements(ROWS as u64));
+    for h in [32usize, 64, 128] {
+        let mut p = Mlp::new(4, h, 2, &mut rng::stream(0, "bench-init"));
+        let rounds: Vec<Vec<f64>> = (0..obs.len() / ROWS)
+            .map(|r| obs[r * ROWS..(r + 1) * ROWS].concat())
+            .collect();
+        let mut logits = vec![0.0; ROWS * 2];
+        let mut i = 0;
+        g.bench_function(BenchmarkId::from_parameter(h), |b| {
+            b.iter(|| {
+                i = (i + 1) % rounds.len();
+                assert!(p.logits_rows(black_box(&rounds[i]), &mut logits));
+                black_box(logits[1])
             })
         });
     }
