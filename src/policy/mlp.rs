@@ -40,8 +40,18 @@ pub struct Mlp {
 
 #[path = "mlp_batch.rs"]
 mod batch;
+#[path = "mlp_kernels.rs"]
+mod kernels;
 #[path = "mlp_rows.rs"]
 mod rows;
+
+#[cfg(all(test, target_arch = "x86_64"))]
+use kernels::dot2_avx2;
+#[cfg(target_arch = "x86_64")]
+pub(crate) use kernels::has_avx2;
+use kernels::{dense_pairs, tanh_slice_body};
+#[cfg(test)]
+use kernels::{dot, dot_body, dot2_body, tanh_slice};
 
 impl Mlp {
     /// Parameter count for input `d`, width `h`, outputs `k`.
@@ -111,13 +121,13 @@ impl Mlp {
                 return unsafe { self.forward_avx2(s, out) };
             }
         }
-        self.forward_body(s, out)
+        self.forward_body::<false>(s, out)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     fn forward_avx2(&mut self, s: &[f64], out: &mut [f64]) {
-        self.forward_body(s, out)
+        self.forward_body::<true>(s, out)
     }
 
     /// The forward pass, compiled whole on each path so the dot products and
@@ -126,7 +136,7 @@ impl Mlp {
     /// the hidden activations loaded once for both), so every path gives the
     /// same bits as a dot product per unit.
     #[inline(always)]
-    fn forward_body(&mut self, s: &[f64], out: &mut [f64]) {
+    fn forward_body<const AVX2: bool>(&mut self, s: &[f64], out: &mut [f64]) {
         let (d, h, k) = (self.d, self.h, self.k);
         let [w1, b1, w2, b2, w3, b3] = self.offsets();
         let Mlp {
@@ -137,181 +147,10 @@ impl Mlp {
             h1[i] = p[b1 + i] + row.iter().zip(s).map(|(w, x)| w * x).sum::<f64>();
         }
         tanh_slice_body(h1);
-        dense_pairs(p, w2, b2, h1, h2);
+        dense_pairs::<AVX2>(p, w2, b2, h1, h2);
         tanh_slice_body(h2);
-        dense_pairs(p, w3, b3, h2, &mut out[..k]);
+        dense_pairs::<AVX2>(p, w3, b3, h2, &mut out[..k]);
     }
-}
-
-/// `y = W x + b` for the dense layer whose weights (row-major, one row per
-/// entry of `y`) start at `w` and biases at `b` in `p`: rows two at a time.
-#[inline(always)]
-fn dense_pairs(p: &[f64], w: usize, b: usize, x: &[f64], y: &mut [f64]) {
-    let n = x.len();
-    let row = |j: usize| &p[w + j * n..w + (j + 1) * n];
-    let mut j = 0;
-    while j + 2 <= y.len() {
-        let (u, v) = dot2_body(row(j), row(j + 1), x);
-        y[j] = p[b + j] + u;
-        y[j + 1] = p[b + j + 1] + v;
-        j += 2;
-    }
-    if j < y.len() {
-        y[j] = p[b + j] + dot_body(row(j), x);
-    }
-}
-
-/// `(dot_body(a, x), dot_body(b, x))`, bit-for-bit, in one pass over `x`.
-#[inline(always)]
-fn dot2_body(a: &[f64], b: &[f64], x: &[f64]) -> (f64, f64) {
-    let (mut acc_a, mut acc_b) = ([0.0f64; 16], [0.0f64; 16]);
-    let (ca, cb, cx) = (a.chunks_exact(16), b.chunks_exact(16), x.chunks_exact(16));
-    let (ra, rb, rx) = (ca.remainder(), cb.remainder(), cx.remainder());
-    for ((p, q), y) in ca.zip(cb).zip(cx) {
-        for l in 0..16 {
-            acc_a[l] += p[l] * y[l];
-            acc_b[l] += q[l] * y[l];
-        }
-    }
-    for w in [8, 4, 2, 1] {
-        for l in 0..w {
-            acc_a[l] += acc_a[l + w];
-            acc_b[l] += acc_b[l + w];
-        }
-    }
-    let (mut u, mut v) = (acc_a[0], acc_b[0]);
-    for ((p, q), y) in ra.iter().zip(rb).zip(rx) {
-        u += p * y;
-        v += q * y;
-    }
-    (u, v)
-}
-
-/// Dot product with 16 independent accumulators.
-///
-/// One accumulator per lane keeps the sum order fixed (so results are the same
-/// on every CPU and code path) while giving the FPU 16 independent chains: the
-/// loop is throughput-bound, not add-latency-bound. The order is: lane
-/// `j mod 16` accumulates element j, lanes are combined pairwise, then the
-/// remainder is added.
-#[inline(always)]
-fn dot_body(a: &[f64], b: &[f64]) -> f64 {
-    let mut acc = [0.0f64; 16];
-    let (ca, cb) = (a.chunks_exact(16), b.chunks_exact(16));
-    let (ra, rb) = (ca.remainder(), cb.remainder());
-    for (x, y) in ca.zip(cb) {
-        for l in 0..16 {
-            acc[l] += x[l] * y[l];
-        }
-    }
-    for w in [8, 4, 2, 1] {
-        for l in 0..w {
-            acc[l] += acc[l + w];
-        }
-    }
-    let mut s = acc[0];
-    for (x, y) in ra.iter().zip(rb) {
-        s += x * y;
-    }
-    s
-}
-
-// The stand-alone dot product and tanh below are the passes' building blocks
-// compiled on their own: the tests hold the inlined passes to them.
-#[cfg(all(test, target_arch = "x86_64"))]
-#[target_feature(enable = "avx2")]
-fn dot_avx2(a: &[f64], b: &[f64]) -> f64 {
-    // Same code, compiled with 4-wide vectors; no FMA, so bit-identical to the portable path.
-    dot_body(a, b)
-}
-
-#[cfg(test)]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if has_avx2() {
-            // SAFETY: the CPU supports AVX2 (checked at run time).
-            return unsafe { dot_avx2(a, b) };
-        }
-    }
-    dot_body(a, b)
-}
-
-/// Whether this CPU has AVX2 (checked once): the vector paths of the MLP and
-/// of the trainer's Adam step dispatch on it.
-#[cfg(target_arch = "x86_64")]
-pub(crate) fn has_avx2() -> bool {
-    use std::sync::OnceLock;
-    static AVX2: OnceLock<bool> = OnceLock::new();
-    *AVX2.get_or_init(|| std::arch::is_x86_feature_detected!("avx2"))
-}
-
-/// In-place tanh of a slice, vectorisable.
-///
-/// libm's `tanh`, then `exp` + a division per element, were over half of an MLP
-/// forward pass: scalar calls with long latencies. This evaluates
-/// tanh|x| = (1 − e^{−2|x|}) / (1 + e^{−2|x|}) with an inline exp (Cody–Waite
-/// reduction e^a = 2^k·e^r, |r| ≤ ln2/2, degree-12 Taylor polynomial, 2^k built
-/// from the exponent bits), so the whole loop compiles to vector instructions.
-/// Error ≤ ~3e-16 against libm (tested). Backward uses the stored activations,
-/// so gradients are exact for this forward.
-#[inline(always)]
-fn tanh_slice_body(z: &mut [f64]) {
-    const LOG2E: f64 = std::f64::consts::LOG2_E;
-    const LN2_HI: f64 = 6.931_471_803_691_238e-1;
-    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
-    // 1.5·2^52: adding it rounds to an integer held in the low mantissa bits.
-    const SHIFT: f64 = 6_755_399_441_055_744.0;
-    const MASK: u64 = (1 << 52) - 1;
-    for v in z.iter_mut() {
-        let x = *v;
-        // e^{-40} ≈ 4e-18: beyond this tanh is ±1 to the last bit anyway.
-        let a = (-2.0 * x.abs()).max(-40.0);
-        let kf = a * LOG2E + SHIFT;
-        let kbits = kf.to_bits();
-        let k = kf - SHIFT;
-        let r = (a - k * LN2_HI) - k * LN2_LO;
-        let mut p = 1.0 / 479_001_600.0;
-        for c in [
-            1.0 / 39_916_800.0,
-            1.0 / 3_628_800.0,
-            1.0 / 362_880.0,
-            1.0 / 40_320.0,
-            1.0 / 5_040.0,
-            1.0 / 720.0,
-            1.0 / 120.0,
-            1.0 / 24.0,
-            1.0 / 6.0,
-            0.5,
-            1.0,
-            1.0,
-        ] {
-            p = p * r + c;
-        }
-        // 2^k from the integer in kbits' low bits (offset by 2^51).
-        let scale = f64::from_bits(((kbits & MASK).wrapping_sub(1 << 51).wrapping_add(1023)) << 52);
-        let t = p * scale;
-        *v = ((1.0 - t) / (1.0 + t)).copysign(x);
-    }
-}
-
-#[cfg(all(test, target_arch = "x86_64"))]
-#[target_feature(enable = "avx2")]
-fn tanh_slice_avx2(z: &mut [f64]) {
-    tanh_slice_body(z)
-}
-
-/// tanh of every element of `z`, on the widest vector unit available (same results on all paths).
-#[cfg(test)]
-fn tanh_slice(z: &mut [f64]) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if has_avx2() {
-            // SAFETY: the CPU supports AVX2 (checked at run time).
-            return unsafe { tanh_slice_avx2(z) };
-        }
-    }
-    tanh_slice_body(z)
 }
 
 impl Inference for Mlp {
@@ -525,6 +364,16 @@ mod tests {
             let (u, w) = dot2_body(&a, &b, &x);
             assert_eq!(u.to_bits(), dot(&a, &x).to_bits(), "n {n}");
             assert_eq!(w.to_bits(), dot(&b, &x).to_bits(), "n {n}");
+            #[cfg(target_arch = "x86_64")]
+            if has_avx2() {
+                // SAFETY: the CPU supports AVX2.
+                let (ui, wi) = unsafe { dot2_avx2(&a, &b, &x) };
+                assert_eq!(
+                    (ui.to_bits(), wi.to_bits()),
+                    (u.to_bits(), w.to_bits()),
+                    "n {n}"
+                );
+            }
         }
         for (d, h, k) in [(4, 64, 2), (3, 33, 3), (2, 17, 1)] {
             let mut m = Mlp::new(d, h, k, &mut r);
@@ -551,7 +400,7 @@ mod tests {
                 .collect();
             let (mut fast, mut portable) = (vec![0.0; k], vec![0.0; k]);
             m.forward(&s, &mut fast);
-            m.forward_body(&s, &mut portable);
+            m.forward_body::<false>(&s, &mut portable);
             assert_eq!(
                 fast.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
                 want,

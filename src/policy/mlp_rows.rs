@@ -8,9 +8,10 @@
 //! observation. Between two policy calls of an evaluation the rapier step
 //! runs and pushes the 32 KB hidden-layer matrix out of L1.
 
+use super::Mlp;
 #[cfg(target_arch = "x86_64")]
 use super::has_avx2;
-use super::{Mlp, dot_body, dot2_body, tanh_slice_body};
+use super::kernels::{dot_body, dot2, tanh_slice_body};
 
 /// Rows per block of [`Mlp::forward_rows_cached`]: 16 rows of two 64-wide
 /// hidden layers are 16 KB, beside the 32 KB hidden-layer matrix.
@@ -30,7 +31,7 @@ impl Mlp {
                 return unsafe { self.forward_rows_avx2(s, out, n) };
             }
         }
-        self.forward_rows_body(s, out, n)
+        self.forward_rows_body::<false>(s, out, n)
     }
 
     /// [`forward_rows`](Self::forward_rows) of every observation in `s` that
@@ -57,11 +58,11 @@ impl Mlp {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     fn forward_rows_avx2(&mut self, s: &[f64], out: &mut [f64], n: usize) {
-        self.forward_rows_body(s, out, n)
+        self.forward_rows_body::<true>(s, out, n)
     }
 
     #[inline(always)]
-    fn forward_rows_body(&mut self, s: &[f64], out: &mut [f64], n: usize) {
+    fn forward_rows_body<const AVX2: bool>(&mut self, s: &[f64], out: &mut [f64], n: usize) {
         let (d, h, k) = (self.d, self.h, self.k);
         let [w1, b1, w2, b2, w3, b3] = self.offsets();
         let p = &self.params;
@@ -77,11 +78,11 @@ impl Mlp {
         for z in a1.chunks_exact_mut(h) {
             tanh_slice_body(z);
         }
-        dense_rows(p, w2, b2, a1, h, a2, h);
+        dense_rows::<AVX2>(p, w2, b2, a1, h, a2, h);
         for z in a2.chunks_exact_mut(h) {
             tanh_slice_body(z);
         }
-        dense_rows(p, w3, b3, a2, h, out, k);
+        dense_rows::<AVX2>(p, w3, b3, a2, h, out, k);
     }
 }
 
@@ -90,13 +91,21 @@ impl Mlp {
 /// weight rows two at a time, each pair read once for all rows, each unit's
 /// sum [`dot_body`]'s.
 #[inline(always)]
-fn dense_rows(p: &[f64], w: usize, b: usize, x: &[f64], n: usize, y: &mut [f64], m: usize) {
+fn dense_rows<const AVX2: bool>(
+    p: &[f64],
+    w: usize,
+    b: usize,
+    x: &[f64],
+    n: usize,
+    y: &mut [f64],
+    m: usize,
+) {
     let row = |j: usize| &p[w + j * n..w + (j + 1) * n];
     let mut j = 0;
     while j + 2 <= m {
         let (wa, wb) = (row(j), row(j + 1));
         for (r, xr) in x.chunks_exact(n).enumerate() {
-            let (u, v) = dot2_body(wa, wb, xr);
+            let (u, v) = dot2::<AVX2>(wa, wb, xr);
             y[r * m + j] = p[b + j] + u;
             y[r * m + j + 1] = p[b + j + 1] + v;
         }
@@ -155,6 +164,11 @@ mod tests {
                     .collect();
                 let mut rows = vec![f64::NAN; n * k];
                 m.forward_rows(&s, &mut rows);
+                // The portable path (no AVX2) gives the same bits.
+                let mut portable = vec![f64::NAN; n * k];
+                m.forward_rows_body::<false>(&s, &mut portable, n);
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&portable), bits(&rows), "d {d} h {h} k {k} n {n}");
                 for (x, want) in s.chunks_exact(d).zip(rows.chunks_exact(k)) {
                     let mut one = vec![0.0; k];
                     m.forward(x, &mut one);
