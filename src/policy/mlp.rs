@@ -131,10 +131,11 @@ impl Mlp {
     }
 
     /// The forward pass, compiled whole on each path so the dot products and
-    /// tanh inline (a call per unit cost ~15% of the pass). Units are computed
-    /// two at a time ([`dot2_body`]: each unit's sum in [`dot_body`]'s order,
-    /// the hidden activations loaded once for both), so every path gives the
-    /// same bits as a dot product per unit.
+    /// tanh inline instead of being called once per unit (together with the
+    /// pairing: `mlp/forward/64` 1.52 → 1.18 µs). Units are computed two at a
+    /// time (`dot2`: each unit's sum in `dot_body`'s order, the hidden
+    /// activations loaded once for both), so every path gives the same bits
+    /// as a dot product per unit.
     #[inline(always)]
     fn forward_body<const AVX2: bool>(&mut self, s: &[f64], out: &mut [f64]) {
         let (d, h, k) = (self.d, self.h, self.k);
