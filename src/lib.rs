@@ -48,6 +48,7 @@ pub mod episode;
 pub mod eval;
 pub mod io;
 pub mod matrix;
+pub mod names;
 pub mod noise;
 pub mod plant;
 pub mod policy;

@@ -430,8 +430,7 @@ pub fn write_csv<R: CsvRow>(path: &Path, rows: &[R]) -> anyhow::Result<()> {
 /// columns are ignored); a missing column or a damaged row is an error that
 /// names the file, and the line for a row.
 pub fn read_csv<R: CsvRow>(path: &Path) -> anyhow::Result<Vec<R>> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let text = crate::io::read_text_limited(path, "result file", crate::io::MAX_RESULT_BYTES)?;
     parse_csv(&text, &path.display().to_string())
 }
 
@@ -484,8 +483,7 @@ fn row_error(e: &csv::Error, header: &StringRecord, source: &str) -> anyhow::Err
 /// Reads a JSON result file (`timing.json`, `done.json`, `matrix.json`,
 /// `config.json`), naming the file on error.
 pub fn read_json<T: DeserializeOwned>(path: &Path) -> anyhow::Result<T> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let text = crate::io::read_text_limited(path, "result file", crate::io::MAX_RESULT_BYTES)?;
     let name = path
         .file_name()
         .map_or_else(String::new, |n| n.to_string_lossy().into_owned());

@@ -179,7 +179,7 @@ fn bad_challenge_tables_are_clear_errors() {
                 "--fault",
                 r#"{kind = "sensor-gain", value = 1e308}"#,
             ],
-            "a sensor fault or noise overflowed it",
+            "`value` = 1e308 is outside the f32 range",
         ),
     ];
     for (args, want) in cases {

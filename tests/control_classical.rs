@@ -102,8 +102,23 @@ fn pid_settings_errors_name_the_field() {
     );
     let e = text("obs = \"x\"\ninner = { obs = \"theta\", inner = { obs = \"x\" } }");
     assert!(e.contains("two loops at most"), "{e}");
-    let e = text("obs = \"x\"\ngain = 2.0");
-    assert!(e.contains("control.pid") && e.contains("gain"), "{e}");
+    // A misspelt key is refused when the plant file is read, before any PID.
+    let text_of = spec::builtin()
+        .iter()
+        .find(|e| e.0 == "cartpole-continuous")
+        .unwrap()
+        .1;
+    let cut = text_of.find("[control.pid]").unwrap();
+    let e = PlantSpec::parse(
+        &format!(
+            "{}[control.pid]\nobs = \"x\"\ngain = 2.0\n",
+            &text_of[..cut]
+        ),
+        "test.toml",
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("`control.pid`: unknown field `gain`"), "{e}");
     let e = text("obs = \"x\"\ninner = { obs = \"theta\", rate = \"omega\" }");
     assert!(e.contains("`control.pid.inner.rate`"), "{e}");
 }

@@ -128,8 +128,14 @@ fn bad_lqr_settings_name_the_field() {
     assert!(e.contains("`control.lqr.q` needs 4 values, got 2"), "{e}");
     let e = err("r = [0.001]", "r = [0.0]");
     assert!(e.contains("r > 0"), "{e}");
-    let e = err("r = [0.001]", "r = [0.001]\nweights = 1");
-    assert!(e.contains("unknown field `weights`"), "{e}");
+    // A misspelt key is refused when the plant file is read, before any LQR.
+    let e = cpsbench::plant::PlantSpec::parse(
+        &base.replace("r = [0.001]", "r = [0.001]\nweights = 1"),
+        "bad.toml",
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("`control.lqr`: unknown field `weights`"), "{e}");
 }
 
 #[test]

@@ -114,7 +114,7 @@ fn plant_files_that_are_not_small_regular_files_are_refused_before_reading() {
     std::fs::write(&big, vec![b'#'; (1 << 20) + 1]).unwrap();
     fails_with(
         &["rollout", "--plant", big.to_str().unwrap()],
-        "larger than 1048576 bytes",
+        "larger than the limit of 1 MiB",
     );
     let fifo = t.path().join("fifo.toml");
     let made = std::process::Command::new("mkfifo").arg(&fifo).status();
@@ -164,7 +164,9 @@ fn train_never_overwrites_silently_and_exp_stays_inside_out() {
     for bad in ["../../x", "a/b", "", ".", ".."] {
         let o = run(&["--exp", bad]);
         assert_eq!(o.status.code(), Some(1), "{bad}: {}", stderr(&o));
-        assert!(stderr(&o).contains("--exp must be a single folder name"));
+        let e = stderr(&o);
+        assert!(e.contains(&format!("--exp {bad:?} ")), "{bad}: {e}");
+        assert!(e.contains("becomes the run's folder"), "{bad}: {e}");
     }
     assert!(run(&["--exp", "same"]).status.success());
     let dir = t.path().join("same");

@@ -200,7 +200,7 @@ fn bad_matrix_files_get_clear_errors() {
         (
             "agent_name_with_slash",
             base.replace("name = \"mlp-8\"", "name = \"../mlp-8\""),
-            "agent name \"../mlp-8\" is not usable as part of a cell directory",
+            "agent name \"../mlp-8\" contains '/', and it becomes a folder name",
         ),
     ];
     for (name, text, want) in cases {

@@ -217,6 +217,13 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
     if a.episodes == 0 {
         anyhow::bail!("--episodes must be at least 1");
     }
+    if a.episodes > eval::MAX_EVAL_EPISODES {
+        anyhow::bail!(
+            "--episodes must be at most {}, got {}",
+            eval::MAX_EVAL_EPISODES,
+            a.episodes
+        );
+    }
     let base = a.faults.to_config()?;
     if let Some(d) = &a.record {
         cpsbench::io::ensure_writable_dir(d).map_err(|e| anyhow::anyhow!("--record: {e:#}"))?;
@@ -284,6 +291,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
                     "greedy": r.greedy, "hardware": hardware,
                     "challenge": r.challenge, "violation_rate": r.violation_rate,
                     "episodes_with_violation": r.episodes_with_violation,
+                    "diverged": r.diverged,
                 })
             })
             .collect();
@@ -312,21 +320,32 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
             println!("difficulty level: {}", base.level.as_deref().unwrap_or(""));
         }
         println!(
-            "| seed | σ | mean return ± std | success rate | mean length | violation rate | episodes with a violation |"
+            "| seed | σ | mean return ± std | success rate | mean length | violation rate | episodes with a violation | diverged |"
         );
-        println!("|---|---|---|---|---|---|---|");
+        println!("|---|---|---|---|---|---|---|---|");
         for (seed, r) in &rows {
             println!(
-                "| {seed} | {} | {:.1} ± {:.1} | {:.3} | {:.1} | {:.4} | {} |",
+                "| {seed} | {} | {:.1} ± {:.1} | {:.3} | {:.1} | {:.4} | {} | {} |",
                 r.sigma,
                 r.mean_return,
                 r.std_return,
                 r.success_rate,
                 r.mean_length,
                 r.violation_rate,
-                r.episodes_with_violation
+                r.episodes_with_violation,
+                r.diverged
             );
         }
+    }
+    // As `rollout` does: a diverged episode ended on a non-finite state, and
+    // its return is not a score. Said on stderr in both formats.
+    let diverged: usize = rows.iter().map(|(_, r)| r.diverged).sum();
+    if diverged > 0 {
+        let total: usize = rows.iter().map(|(_, r)| r.episodes).sum();
+        eprintln!(
+            "warning: {diverged} of {total} episode(s) diverged (the state or an observation stopped being a finite number: \
+             check the noise, faults and perturbations); their returns stop at the last finite step"
+        );
     }
     for line in &recorded {
         eprintln!("{line}");
@@ -387,9 +406,29 @@ pub fn run_act(a: ActArgs) -> anyhow::Result<()> {
     let mut shots_rng = cpsbench::rng::stream(a.seed, "act-readout");
     let noise = a.quantum.shots.is_some().then_some(&mut shots_rng);
     p.logits(&obs, noise, &mut logits);
+    // JSON has no NaN or infinity (serde_json would print `null`): a policy
+    // whose output is not finite is reported as what it is, with exit 1.
+    let finite = |what: &str, v: &[f64]| -> anyhow::Result<()> {
+        if v.iter().any(|x| !x.is_finite()) {
+            anyhow::bail!(
+                "the policy {} gave non-finite {what} {v:?} for --obs {obs:?} (a damaged or diverged policy)",
+                a.policy.display()
+            );
+        }
+        Ok(())
+    };
+    finite(
+        if p.continuous() {
+            "mean command"
+        } else {
+            "logits"
+        },
+        &logits,
+    )?;
     let mut out = if p.continuous() {
         // A continuous policy: the mean command, and σ per dimension (none for a controller).
         let std: Option<Vec<f64>> = p.log_std().map(|l| l.iter().map(|x| x.exp()).collect());
+        finite("standard deviations", std.as_deref().unwrap_or(&[]))?;
         serde_json::json!({
             "kind": p.kind(),
             "obs": obs,
@@ -400,6 +439,7 @@ pub fn run_act(a: ActArgs) -> anyhow::Result<()> {
     } else {
         let mut probs = vec![0.0; logits.len()];
         cpsbench::policy::softmax(&logits, &mut probs);
+        finite("probabilities", &probs)?;
         serde_json::json!({
             "kind": p.kind(),
             "obs": obs,

@@ -54,6 +54,16 @@ fn is_executable(p: &Path) -> bool {
 /// Checks that `file` starts like an `.rrd` stream, so a wrong file fails here
 /// with a clear message instead of inside the viewer.
 fn check_recording(file: &Path) -> anyhow::Result<()> {
+    // Only the stream header is read here (a recording may be gigabytes and is
+    // the viewer's to read), but a FIFO or device would block even that read.
+    let meta = std::fs::metadata(file)
+        .map_err(|e| anyhow::anyhow!("cannot open recording {}: {e}", file.display()))?;
+    if !meta.is_file() {
+        anyhow::bail!(
+            "cannot open recording {}: not a regular file (give an .rrd file)",
+            file.display()
+        );
+    }
     let f = std::fs::File::open(file)
         .map_err(|e| anyhow::anyhow!("cannot open recording {}: {e}", file.display()))?;
     rerun::external::re_log_encoding::DecoderApp::decode_eager(std::io::BufReader::new(f))

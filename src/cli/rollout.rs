@@ -60,6 +60,13 @@ pub struct RolloutArgs {
 
 /// Runs the episodes and prints a summary.
 pub fn run(a: RolloutArgs) -> anyhow::Result<()> {
+    if a.episodes > cpsbench::eval::MAX_EVAL_EPISODES {
+        anyhow::bail!(
+            "--episodes must be at most {}, got {}",
+            cpsbench::eval::MAX_EVAL_EPISODES,
+            a.episodes
+        );
+    }
     if a.episodes == 0 {
         anyhow::bail!("--episodes must be at least 1");
     }

@@ -29,7 +29,7 @@ use crate::rng::Rng;
 /// The `[control.energy]` settings as written.
 #[derive(Debug, Clone, Default, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
-struct Settings {
+pub(crate) struct Settings {
     mode: String,
     #[serde(default)]
     gain: Option<f64>,

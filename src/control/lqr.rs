@@ -53,7 +53,7 @@ pub struct Lqr {
 /// The `[control.lqr]` settings as written.
 #[derive(Debug, Clone, Default, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
-struct Settings {
+pub(crate) struct Settings {
     #[serde(default)]
     equilibrium: Option<Vec<f64>>,
     #[serde(default)]

@@ -55,6 +55,28 @@ pub fn build(
     }
 }
 
+/// Checks a plant file's `[control]` table when the file is read: every
+/// `[control.NAME]` names a controller and holds only that controller's keys,
+/// so a misspelt table or key is an error at load, not settings silently
+/// ignored until (or even when) the controller runs.
+pub fn check_tables(control: &toml::Table) -> Result<(), String> {
+    for (name, v) in control {
+        let checked = match name.as_str() {
+            "lqr" => v.clone().try_into::<lqr::Settings>().map(drop),
+            "energy" => v.clone().try_into::<energy::Settings>().map(drop),
+            "pid" => v.clone().try_into::<pid::LoopSettings>().map(drop),
+            _ => {
+                return Err(format!(
+                    "`[control.{name}]` is not a controller's table (known: {})",
+                    CONTROLLERS.join(", ")
+                ));
+            }
+        };
+        checked.map_err(|e| format!("`control.{name}`: {}", e.message()))?;
+    }
+    Ok(())
+}
+
 /// The `[control.NAME]` table of `spec` read as `T`; `needs` says what the
 /// controller would lack without it (the error when the table is missing).
 pub(crate) fn settings<T: serde::de::DeserializeOwned>(

@@ -30,7 +30,7 @@ use crate::rng::Rng;
 /// One loop's settings as written.
 #[derive(Debug, Clone, Default, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
-struct LoopSettings {
+pub(crate) struct LoopSettings {
     obs: String,
     #[serde(default)]
     setpoint: f64,

@@ -55,6 +55,11 @@ pub struct EvalSummary {
     /// Episodes with at least one step that broke a constraint.
     #[serde(default)]
     pub episodes_with_violation: usize,
+    /// Episodes that diverged: the state or an observation stopped being a
+    /// finite number (the physics or a noise or fault overflowed), which ends
+    /// the episode with the return it had. Not a result to trust.
+    #[serde(skip_serializing_if = "is_zero", default)]
+    pub diverged: usize,
     /// Per-episode returns, in episode order.
     #[serde(skip_serializing_if = "Vec::is_empty", default)]
     pub returns: Vec<f64>,
@@ -196,6 +201,11 @@ pub fn is_success(rule: SuccessRule, ep: &Episode) -> bool {
 /// round of an evaluation wastes little.
 pub const EVAL_BATCH: usize = 16;
 
+/// Most evaluation episodes per condition: per-episode results are kept (for
+/// the IQM, profiles and recordings), so the count sizes allocations. The
+/// shipped studies use ≤ 500; ten million is already days of compute.
+pub const MAX_EVAL_EPISODES: usize = 10_000_000;
+
 /// Runs M = `episodes` rollouts of `policy` under `setup`, [`EVAL_BATCH`] at a time in lock-step.
 pub fn evaluate(
     policy: &mut dyn Inference,
@@ -219,6 +229,9 @@ pub fn evaluate_batched(
 ) -> anyhow::Result<EvalSummary> {
     if episodes == 0 {
         anyhow::bail!("evaluation needs at least 1 episode (`episodes` = 0)");
+    }
+    if episodes > MAX_EVAL_EPISODES {
+        anyhow::bail!("evaluation episodes must be at most {MAX_EVAL_EPISODES}, got {episodes}");
     }
     let batch = if policy.keeps_episode_state() {
         1
@@ -246,6 +259,7 @@ pub fn evaluate_batched(
     let mut lengths = Vec::with_capacity(episodes);
     let mut violations = Vec::with_capacity(episodes);
     let mut successes = 0usize;
+    let diverged = runs.iter().filter(|r| r.diverged).count();
     for r in &runs {
         if is_success(setup.spec.model().success, r) {
             successes += 1;
@@ -259,6 +273,7 @@ pub fn evaluate_batched(
     let mean_length = steps as f64 / episodes as f64;
     let violation_rate = violations.iter().sum::<usize>() as f64 / steps.max(1) as f64;
     Ok(EvalSummary {
+        diverged,
         sigma: setup.sigma,
         episodes,
         mean_return,
@@ -288,4 +303,8 @@ pub fn parse_sigmas(s: &str) -> anyhow::Result<Vec<f64>> {
         }
     }
     Ok(v)
+}
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
 }

@@ -86,8 +86,7 @@ fn run_onnx_cell(
     model: &Path,
     out: &Path,
 ) -> anyhow::Result<(CellResult, f64, f64)> {
-    let bytes = std::fs::read(model)
-        .map_err(|e| anyhow::anyhow!("cannot read ONNX model {}: {e}", model.display()))?;
+    let bytes = crate::policy::onnx::read_model(model)?;
     let policy = OnnxPolicy::from_bytes(
         &bytes,
         model,

@@ -69,12 +69,8 @@ fn onnx_agent(name: &str, onnx: &str, t: &toml::Table, source: &str) -> anyhow::
     }
     let dir = Path::new(source).parent().unwrap_or(Path::new(""));
     let path = dir.join(onnx);
-    let bytes = std::fs::read(&path).map_err(|e| {
-        anyhow::anyhow!(
-            "agent `{name}`: cannot read ONNX model {}: {e}",
-            path.display()
-        )
-    })?;
+    let bytes = crate::policy::onnx::read_model(&path)
+        .map_err(|e| anyhow::anyhow!("agent `{name}`: {e:#}"))?;
     let path = path.canonicalize().unwrap_or(path);
     Ok(OnnxAgent {
         path,
@@ -91,19 +87,6 @@ pub(super) struct Agents {
     pub onnx: BTreeMap<String, OnnxAgent>,
     /// Agent name → the classical controller it is (`lqr`): evaluated, never trained.
     pub controllers: BTreeMap<String, String>,
-}
-
-/// An agent name becomes part of a cell directory's name: letters, digits and
-/// `. _ - + @` only (so `mlp-64+critic` and `vqc-reupload@ibm_fez` pass, a
-/// `/` or a leading `.` cannot escape or hide in `cells/`), at most 64 bytes.
-fn check_agent_name(name: &str) -> anyhow::Result<()> {
-    let ok_char = |c: char| c.is_ascii_alphanumeric() || "._-+@".contains(c);
-    if name.is_empty() || name.len() > 64 || name.starts_with('.') || !name.chars().all(ok_char) {
-        anyhow::bail!(
-            "agent name {name:?} is not usable as part of a cell directory: use 1-64 letters, digits and . _ - + @, not starting with ."
-        );
-    }
-    Ok(())
 }
 
 /// Resolves `matrix.agents` (presets by name) and the `[[agents]]` tables of a
@@ -127,7 +110,7 @@ pub(super) fn resolve_agents(
     let untrained =
         |name: &str, t: &toml::Table| Layer::from_toml(format!("agents.{name} in {source}"), t);
     let mut add = |name: String, layers: Vec<Layer>| -> anyhow::Result<()> {
-        check_agent_name(&name).map_err(|e| bad(format!("{e:#}")))?;
+        crate::names::check_field(&name, "agent name", source)?;
         for l in &layers {
             for forbidden in ["plant", "seed", "noise"] {
                 if l.values.contains_key(forbidden) {
@@ -251,6 +234,8 @@ impl Matrix {
                 for seed in &self.seeds {
                     for n in levels {
                         let key = format!("{}__{a}__s{seed}__n{n}", s.name());
+                        // Built from checked names; checked again because it is a folder.
+                        crate::names::check_component(&key)?;
                         let fixed = CellFixed {
                             plant: p,
                             noise: *n,

@@ -99,6 +99,14 @@ pub(super) fn resolve(
     }
     for (i, s) in sweeps.iter().enumerate() {
         let what = format!("`sweeps[{i}]` (`{}`)", s.name);
+        // Sweep names label plots and recordings' file names.
+        crate::names::check(&s.name).map_err(|why| {
+            anyhow::anyhow!(
+                "`sweeps[{i}].name` {:?} {why}, and it becomes part of file names; use {}",
+                s.name,
+                crate::names::RULE
+            )
+        })?;
         if s.values.is_empty() {
             anyhow::bail!("{what}: `values` is empty");
         }
@@ -138,6 +146,13 @@ pub(super) fn resolve(
             Some(toml::Value::String(n)) => n,
             _ => anyhow::bail!("`challenges[{i}]` needs a `name` (its label in the results)"),
         };
+        // Challenge names label recordings' file names.
+        crate::names::check(&name).map_err(|why| {
+            anyhow::anyhow!(
+                "`challenges[{i}].name` {name:?} {why}, and it becomes part of file names; use {}",
+                crate::names::RULE
+            )
+        })?;
         let plants: Vec<String> = match t.remove("plants") {
             None => Vec::new(),
             Some(v) => v.try_into().map_err(|e: toml::de::Error| {

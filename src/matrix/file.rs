@@ -237,7 +237,15 @@ impl Matrix {
 
     /// Reads a `matrix.json` written by a matrix run, naming the file on error.
     pub fn read_json(path: &Path) -> anyhow::Result<Self> {
-        crate::results::read_json(path)
+        let m: Self = crate::results::read_json(path)?;
+        // A `matrix.json` is read back from folders anyone may have edited (a
+        // shard to merge): its names become folders as a matrix file's do.
+        let source = path.display().to_string();
+        crate::names::check_field(&m.name, "`name`", &source)?;
+        for a in m.agents.keys() {
+            crate::names::check_field(a, "agent name", &source)?;
+        }
+        Ok(m)
     }
 
     /// Writes this matrix as `matrix.json` at `path`, atomically.
@@ -253,6 +261,8 @@ impl Matrix {
         })?;
         let m = &f.matrix;
         let bad = |msg: String| anyhow::anyhow!("{source}: {msg}");
+        // `results/<name>/` is the default `--out`.
+        crate::names::check_field(&m.name, "`matrix.name`", source)?;
         if m.plants.is_empty() {
             return Err(bad(
                 "`matrix.plants` is empty: list at least one plant".into()
@@ -297,6 +307,17 @@ impl Matrix {
         if m.eval_episodes == 0 {
             return Err(bad("`matrix.eval_episodes` must be at least 1".into()));
         }
+        let most = crate::eval::MAX_EVAL_EPISODES;
+        for (field, n) in [
+            ("eval_episodes", Some(m.eval_episodes)),
+            ("greedy_episodes", m.greedy_episodes),
+        ] {
+            if let Some(n) = n.filter(|n| *n > most) {
+                return Err(bad(format!(
+                    "`matrix.{field}` must be at most {most}, got {n}"
+                )));
+            }
+        }
         let mut eval_hardware: Vec<HardwareLevel> = Vec::new();
         for (i, v) in m.eval_gate_noise.iter().enumerate() {
             let level = hardware_level(v, &format!("`matrix.eval_gate_noise[{i}]`"))
@@ -311,7 +332,19 @@ impl Matrix {
         }
         let mut specs = Vec::new();
         for p in &m.plants {
-            specs.push(spec::resolve(p).map_err(|e| bad(format!("plant `{p}`: {e:#}")))?);
+            let s = spec::resolve(p).map_err(|e| bad(format!("plant `{p}`: {e:#}")))?;
+            // Cells are keyed by the plant's name: two files of one name would share folders.
+            if let Some(twin) = specs
+                .iter()
+                .position(|t: &spec::PlantSpec| t.name() == s.name())
+            {
+                return Err(bad(format!(
+                    "`matrix.plants`: `{}` and `{p}` are both plants named `{}`; their cells would share folders (rename one in its `[plant] name`)",
+                    m.plants[twin],
+                    s.name()
+                )));
+            }
+            specs.push(s);
         }
         let agents = super::cells::resolve_agents(m, &f.agents, source)?;
         // An ONNX model that does not fit a plant is refused now, not cell by cell.

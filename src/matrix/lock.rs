@@ -67,6 +67,15 @@ pub fn lock_out(out: &Path, command: &str) -> anyhow::Result<OutLock> {
 fn try_lock_out(out: &Path, command: &str) -> anyhow::Result<Option<OutLock>> {
     let path = out.join(results::LOCK);
     // Never truncate on open: until we hold the lock, the text is the holder's.
+    // A FIFO or device planted as the lock file would block the holder's read below.
+    if let Ok(meta) = std::fs::symlink_metadata(&path)
+        && !meta.is_file()
+    {
+        anyhow::bail!(
+            "the lock file {} is not a regular file; remove it (nothing was changed)",
+            path.display()
+        );
+    }
     let mut file = OpenOptions::new()
         .read(true)
         .write(true)
@@ -78,7 +87,7 @@ fn try_lock_out(out: &Path, command: &str) -> anyhow::Result<Option<OutLock>> {
         Ok(()) => {}
         Err(TryLockError::WouldBlock) => {
             let mut text = String::new();
-            let _ = file.read_to_string(&mut text);
+            let _ = (&file).take(64 << 10).read_to_string(&mut text);
             let holder = match serde_json::from_str::<LockHolder>(&text) {
                 Ok(h) => format!(
                     "`{}` with pid {} on host {}, started {}",

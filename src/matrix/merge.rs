@@ -27,7 +27,12 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> anyhow::Result<(Matrix, usize, boo
         let m = Matrix::read_json(&p)?;
         match &matrix {
             None => {
-                let src = std::fs::read_to_string(d.join("matrix.toml")).unwrap_or_default();
+                let toml = d.join("matrix.toml");
+                let src = if toml.exists() {
+                    crate::io::read_text_capped(&toml, "matrix file")?
+                } else {
+                    String::new()
+                };
                 matrix = Some((m, src, d.clone()));
             }
             Some((m0, _, d0)) => {
@@ -73,8 +78,11 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> anyhow::Result<(Matrix, usize, boo
             }
             let target = cell_dir(out, &c.key);
             if cell_complete(out, &c.key) {
-                let a = std::fs::read(cell_dir(d, &c.key).join(results::EVAL))?;
-                let b = std::fs::read(target.join(results::EVAL))?;
+                let read = |p: &std::path::Path| {
+                    crate::io::read_capped(p, "result file", crate::io::MAX_RESULT_BYTES)
+                };
+                let a = read(&cell_dir(d, &c.key).join(results::EVAL))?;
+                let b = read(&target.join(results::EVAL))?;
                 if a != b && d.canonicalize().ok() != out.canonicalize().ok() {
                     anyhow::bail!(
                         "cell {} differs between shards ({}): results are not reproducible",

@@ -103,9 +103,11 @@ fn check(m: &Matrix, cell: &Cell, out: &Path, plant_text: &str) -> Result<(), St
         ));
     }
     for (name, want) in &done.files {
+        // The names come from done.json, a file anyone may have edited.
+        crate::names::check_component(name).map_err(|e| format!("done.json lists {e:#}"))?;
         let p = dir.join(name);
-        let bytes =
-            std::fs::read(&p).map_err(|e| format!("{} cannot be read: {e}", p.display()))?;
+        let bytes = crate::io::read_capped(&p, "cell file", crate::io::MAX_RESULT_BYTES)
+            .map_err(|e| format!("{e:#}"))?;
         let got = FileCheck::of(&bytes);
         if got.size != want.size {
             return Err(format!(

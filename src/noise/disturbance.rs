@@ -113,6 +113,18 @@ impl DisturbSpec {
         if !finite(&numbers) {
             return err("every number must be finite");
         }
+        // rapier computes in f32: a larger force becomes inf there and the
+        // body is quarantined, so the disturbance would silently do nothing.
+        if let Some(x) = numbers.iter().find(|x| x.abs() > f32::MAX as f64) {
+            return Err(bad(
+                i,
+                k,
+                format!(
+                    "{x:e} is outside the f32 range the physics engine computes in (|x| ≤ {:e})",
+                    f32::MAX
+                ),
+            ));
+        }
         if self.duration == Some(0) {
             return err("`duration` must be at least 1 step (leave it out for no end)");
         }

@@ -126,12 +126,23 @@ fn field_error(field: &'static str, message: String) -> FieldError {
     FieldError { field, message }
 }
 
+/// The largest magnitude a noise std, fault value or level may have: what
+/// `f32` holds. Observations reach policies (ONNX, Python) and states reach
+/// rapier as `f32`; past this, one draw is `inf` there, and the episode
+/// "diverges" from a setting that could only ever mean a typo.
+pub const F32_LIMIT: f64 = f32::MAX as f64;
+
 /// A user vector broadcast to `n` dimensions (a single value repeats); every
 /// value finite and ≥ 0. The error says what is wrong, without naming the field.
 fn spread(v: &[f64], n: usize) -> Result<Vec<f64>, String> {
     for x in v {
         if !(x.is_finite() && *x >= 0.0) {
             return Err(format!("every value must be a finite number ≥ 0, got {x}"));
+        }
+        if *x > F32_LIMIT {
+            return Err(format!(
+                "{x:e} is outside the f32 range states and observations are computed in (≤ {F32_LIMIT:e})"
+            ));
         }
     }
     match v.len() {
@@ -250,6 +261,15 @@ impl NoiseConfig {
                 format!("σ must be a finite number ≥ 0, got {}", self.sigma),
             ));
         }
+        if self.sigma > F32_LIMIT {
+            return Err(field_error(
+                "sigma",
+                format!(
+                    "σ = {:e} is outside the f32 range observations are computed in (≤ {F32_LIMIT:e})",
+                    self.sigma
+                ),
+            ));
+        }
         for (p, name) in [
             (self.sensor_dropout, "sensor_dropout"),
             (self.actuator_dropout, "actuator_dropout"),
@@ -271,11 +291,11 @@ impl NoiseConfig {
             ));
         }
         if let Some(s) = self.actuator_saturation
-            && (!s.is_finite() || s <= 0.0)
+            && (!s.is_finite() || s <= 0.0 || s > F32_LIMIT)
         {
             return Err(field_error(
                 "actuator_saturation",
-                format!("must be a positive finite number, got {s}"),
+                format!("must be a positive number ≤ {F32_LIMIT:e} (f32), got {s}"),
             ));
         }
         for (i, f) in self.faults.iter().enumerate() {

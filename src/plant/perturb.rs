@@ -122,6 +122,21 @@ fn domain(t: Target) -> (f64, bool) {
     }
 }
 
+/// The largest value a target accepts: what rapier's `f32` holds. A scale
+/// also multiplies inertia by its square, so its bound is √`f32::MAX`. Past
+/// these, a body's mass or size becomes `inf` in `f32` and the physics
+/// silently freezes instead of failing.
+fn upper(t: Target) -> f64 {
+    match t {
+        Target::Scale(_) => (f32::MAX as f64).sqrt(),
+        _ => f32::MAX as f64,
+    }
+}
+
+/// The smallest positive value of a target that must exceed 0: below
+/// `f32::MIN_POSITIVE` a mass or a size rounds to 0 in rapier.
+const F32_SMALLEST: f64 = f32::MIN_POSITIVE as f64;
+
 fn scale_point(p: &mut [f64; 2], s: f64) {
     p[0] *= s;
     p[1] *= s;
@@ -222,17 +237,27 @@ impl Perturber {
             s.validate(i)?;
             let t = resolve(m, &s.param, i)?;
             let (lo, strict) = domain(t);
+            let hi = upper(t);
             let check = |v: f64, what: &str| {
                 let ok = if strict { v > lo } else { v >= lo };
-                if ok {
-                    Ok(())
-                } else {
+                if !ok {
                     let rel = if strict { ">" } else { "≥" };
-                    Err(bad(
+                    return Err(bad(
                         i,
                         format!("`{}`: {what} must be {rel} {lo}, got {v}", s.param),
-                    ))
+                    ));
                 }
+                if v > hi || (strict && v < F32_SMALLEST) {
+                    let (a, b) = (if strict { F32_SMALLEST } else { lo }, hi);
+                    return Err(bad(
+                        i,
+                        format!(
+                            "`{}`: {what} = {v:e} is outside what the physics engine's f32 can hold for it ({a:e} to {b:e})",
+                            s.param
+                        ),
+                    ));
+                }
+                Ok(())
             };
             if let Some(v) = s.value {
                 check(v, "`value`")?;
@@ -245,6 +270,9 @@ impl Perturber {
             }
             if let Some(v) = s.low {
                 check(v, "`low`")?;
+            }
+            if let Some(v) = s.high {
+                check(v, "`high`")?;
             }
             if let Some(v) = s.start {
                 check(v, "`start`")?;
@@ -281,11 +309,13 @@ impl Perturber {
             };
             // A normal draw can leave the domain: keep it physical.
             let (lo, strict) = domain(*t);
+            // … or past what f32 holds (a drift grows without end): keep it at the bound.
             let v = if strict && v <= lo {
-                f64::MIN_POSITIVE.max(nominal(&m, *t) * 1e-3)
+                F32_SMALLEST.max(nominal(&m, *t) * 1e-3)
             } else {
                 v.max(lo)
-            };
+            }
+            .min(upper(*t));
             set(&mut m, *t, v, &mut strength);
         }
         if strength.iter().all(|s| *s == 1.0) {

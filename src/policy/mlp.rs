@@ -432,6 +432,15 @@ mod tests {
         assert!(worst < 5e-16, "max |error| vs libm = {worst:e}");
         assert_eq!(a[a.len() - 6], 1.0);
         assert_eq!(a[a.len() - 5], -1.0);
+        // NaN stays NaN on every path (an overflow must reach the logits),
+        // and ±inf saturate.
+        let mut z = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY];
+        tanh_slice(&mut z);
+        assert!(z[0].is_nan(), "tanh(NaN) = {}", z[0]);
+        assert_eq!(&z[1..], &[1.0, -1.0]);
+        let mut z = [f64::NAN];
+        tanh_slice_body(&mut z);
+        assert!(z[0].is_nan());
     }
 
     #[test]

@@ -193,7 +193,11 @@ pub(super) fn tanh_slice_body(z: &mut [f64]) {
     for v in z.iter_mut() {
         let x = *v;
         // e^{-40} ≈ 4e-18: beyond this tanh is ±1 to the last bit anyway.
-        let a = (-2.0 * x.abs()).max(-40.0);
+        // A comparison, not `f64::max`: `max` would turn NaN into -40 and so
+        // tanh(NaN) into ±1, hiding an overflow inside the network (NaN must
+        // reach the logits, where it is refused).
+        let a = -2.0 * x.abs();
+        let a = if a < -40.0 { -40.0 } else { a };
         let kf = a * LOG2E + SHIFT;
         let kbits = kf.to_bits();
         let k = kf - SHIFT;

@@ -34,7 +34,7 @@ use crate::rng::Rng;
 
 /// The largest model file read (a policy for a small plant is kilobytes; this
 /// keeps `/dev/zero` or a mistaken data file from being read forever).
-const MAX_MODEL_BYTES: u64 = 1 << 30;
+use crate::io::MAX_MODEL_BYTES;
 
 /// ONNX's `TensorProto.DataType` code for float32.
 const ONNX_FLOAT: i32 = 1;
@@ -341,22 +341,8 @@ impl OnnxPolicy {
 }
 
 /// The bytes of a model file: a regular file of at most [`MAX_MODEL_BYTES`].
-fn read_model(path: &Path) -> anyhow::Result<Vec<u8>> {
-    use std::io::Read;
-    let p = path.display();
-    let cannot = |e: &dyn std::fmt::Display| anyhow::anyhow!("cannot read ONNX model {p}: {e}");
-    let meta = std::fs::metadata(path).map_err(|e| cannot(&e))?;
-    if !meta.is_file() {
-        return Err(cannot(&"not a regular file"));
-    }
-    let mut bytes = Vec::new();
-    std::fs::File::open(path)
-        .and_then(|f| f.take(MAX_MODEL_BYTES + 1).read_to_end(&mut bytes))
-        .map_err(|e| cannot(&e))?;
-    if bytes.len() as u64 > MAX_MODEL_BYTES {
-        return Err(cannot(&format!("larger than {MAX_MODEL_BYTES} bytes")));
-    }
-    Ok(bytes)
+pub fn read_model(path: &Path) -> anyhow::Result<Vec<u8>> {
+    crate::io::read_capped(path, "ONNX model", MAX_MODEL_BYTES)
 }
 
 /// Logits or probabilities: the `cpsbench.output` metadata entry if present,

@@ -74,8 +74,7 @@ pub struct Loaded {
 
 /// Loads a policy written by [`save`].
 pub fn load(path: &Path) -> anyhow::Result<Loaded> {
-    let bytes = std::fs::read(path)
-        .with_context(|| format!("cannot read policy file {}", path.display()))?;
+    let bytes = crate::io::read_capped(path, "policy file", crate::io::MAX_POLICY_BYTES)?;
     from_bytes(&bytes).with_context(|| format!("{} is not a cpsbench policy file", path.display()))
 }
 

@@ -20,20 +20,16 @@ pub fn run_dir(out: &Path, exp: &str) -> PathBuf {
     out.join(exp)
 }
 
-/// Checks that an experiment name is one path component, so `<out>/<exp>/`
-/// stays inside `out`: not empty, no `/` or `\\`, not `.` or `..`.
+/// Checks that an experiment name can be the run's folder, so `<out>/<exp>/`
+/// stays inside `out`: the rule of [`crate::names`], as for every name that
+/// becomes a path.
 pub fn check_exp_name(exp: &str) -> anyhow::Result<()> {
-    if exp.is_empty()
-        || exp == "."
-        || exp == ".."
-        || exp.contains(['/', '\\'])
-        || exp.contains('\0')
-    {
-        anyhow::bail!(
-            "`exp` must be a single folder name (no `/`, not `.` or `..`, not empty), got `{exp}`"
-        );
-    }
-    Ok(())
+    crate::names::check(exp).map_err(|why| {
+        anyhow::anyhow!(
+            "`exp` {exp:?} {why}, and it becomes the run's folder; use {}",
+            crate::names::RULE
+        )
+    })
 }
 
 /// The files of an earlier run in `dir` that a new run would replace or leave

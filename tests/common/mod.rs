@@ -1,8 +1,9 @@
 //! Helpers for tests that drive the real `cpsbench` binary.
 #![allow(dead_code)]
 
-use std::path::PathBuf;
-use std::process::{Command, Output};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
 
 /// Runs `cpsbench ARGS` and returns its output.
 pub fn cpsbench(args: &[&str]) -> Output {
@@ -140,3 +141,86 @@ pub fn assert_close_to(peer: &str, tol: f64, what: &str, got: &[f64], want: &[f6
     }
     worst
 }
+
+// Helpers of the issue-26 tests (names, capped reads, unrepresentable values).
+
+/// Runs `cpsbench ARGS` in `cwd`, killed after `secs` (a hang fails the test
+/// instead of blocking it).
+pub fn run_in(cwd: &Path, args: &[&str], secs: u64) -> Output {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_cpsbench"))
+        .args(args)
+        .current_dir(cwd)
+        .env_remove("CPSBENCH_ENVS")
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start cpsbench");
+    let start = Instant::now();
+    while child.try_wait().expect("wait").is_none() {
+        if start.elapsed() > Duration::from_secs(secs) {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("cpsbench {args:?} still ran after {secs} s (a hang)");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.wait_with_output().expect("output")
+}
+
+/// Expects exit code 1, no panic, and every one of `want` in stderr.
+pub fn refused(o: &Output, what: &str, want: &[&str]) {
+    let e = stderr(o);
+    assert_eq!(o.status.code(), Some(1), "{what}: {e}");
+    assert!(!e.contains("panicked"), "{what} panicked: {e}");
+    for w in want {
+        assert!(e.contains(w), "{what}: wanted `{w}` in:\n{e}");
+    }
+}
+
+/// Every file under `dir` (relative path, bytes), sorted.
+pub fn snapshot(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap().flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                let rel = p.strip_prefix(dir).unwrap().to_path_buf();
+                out.push((rel, std::fs::read(&p).unwrap_or_default()));
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+/// Makes a FIFO at `p`; false where `mkfifo` is missing.
+pub fn mkfifo(p: &Path) -> bool {
+    Command::new("mkfifo")
+        .arg(p)
+        .status()
+        .is_ok_and(|s| s.success())
+}
+
+/// A sparse file of `len` bytes (no disk used).
+pub fn sparse(p: &Path, len: u64) {
+    std::fs::File::create(p).unwrap().set_len(len).unwrap();
+}
+
+/// A one-cell matrix (`NAME`, `PLANT` to fill in): two training episodes.
+pub const TINY_MATRIX: &str = r#"[matrix]
+name = "NAME"
+plants = ["PLANT"]
+seeds = [0]
+eval_noise = [0.0]
+eval_episodes = 2
+
+[[agents]]
+name = "mlp-8"
+agent = "classical"
+hidden = 8
+episodes = 2
+"#;

@@ -300,6 +300,12 @@ impl FaultSpec {
                     };
                     return err(format!("`value` must be {want}, got {v}"));
                 }
+                if v.abs() > super::F32_LIMIT {
+                    return err(format!(
+                        "`value` = {v:e} is outside the f32 range observations and actuator levels are computed in (|x| ≤ {:e})",
+                        super::F32_LIMIT
+                    ));
+                }
             }
         }
         let delay = matches!(k, FaultKind::SensorDelay | FaultKind::ActuatorDelay);
@@ -401,8 +407,13 @@ pub fn parse_inline<T: serde::de::DeserializeOwned>(text: &str, what: &str) -> a
     if !t.starts_with('{') {
         anyhow::bail!("{what}: expected a TOML inline table like `{{kind = \"…\", …}}`, got `{t}`");
     }
-    toml::from_str::<Wrap<T>>(&format!("v = {t}"))
-        .map(|w| w.v)
+    // Through `toml::Value`: its deserialiser refuses an array longer than a
+    // fixed-length field (`impulse = [1, 0, 0]`), where `toml::from_str` into
+    // `[f64; 2]` silently drops the extra values.
+    let v = toml::from_str::<Wrap<toml::Value>>(&format!("v = {t}"))
+        .map_err(|e| anyhow::anyhow!("{what} `{t}`: {}", e.message()))?
+        .v;
+    v.try_into::<T>()
         .map_err(|e| anyhow::anyhow!("{what} `{t}`: {}", e.message()))
 }
 

@@ -179,36 +179,10 @@ impl PlantSpec {
     }
 }
 
-/// Largest plant or matrix file read: the shipped ones are < 10 KiB.
-pub const MAX_FILE_BYTES: u64 = 1 << 20;
+/// Largest plant or matrix file read (see [`crate::io::MAX_TEXT_BYTES`]).
+pub const MAX_FILE_BYTES: u64 = crate::io::MAX_TEXT_BYTES;
 
-/// Reads a UTF-8 text file of at most [`MAX_FILE_BYTES`], naming `what` and
-/// the path in every error. Checks the metadata first (a FIFO, a device such as
-/// `/dev/zero` or a directory is refused before any read), then reads through
-/// `Read::take`, so a file that grows while being read cannot exhaust memory.
-pub fn read_text_capped(path: &Path, what: &str) -> anyhow::Result<String> {
-    use std::io::Read;
-    let p = path.display();
-    let meta =
-        std::fs::metadata(path).map_err(|e| anyhow::anyhow!("cannot read {what} {p}: {e}"))?;
-    if !meta.is_file() {
-        anyhow::bail!("cannot read {what} {p}: not a regular file");
-    }
-    let too_big = || anyhow::anyhow!("{what} {p} is larger than {MAX_FILE_BYTES} bytes (1 MiB)");
-    if meta.len() > MAX_FILE_BYTES {
-        return Err(too_big());
-    }
-    let f =
-        std::fs::File::open(path).map_err(|e| anyhow::anyhow!("cannot read {what} {p}: {e}"))?;
-    let mut bytes = Vec::new();
-    f.take(MAX_FILE_BYTES + 1)
-        .read_to_end(&mut bytes)
-        .map_err(|e| anyhow::anyhow!("cannot read {what} {p}: {e}"))?;
-    if bytes.len() as u64 > MAX_FILE_BYTES {
-        return Err(too_big());
-    }
-    String::from_utf8(bytes).map_err(|e| anyhow::anyhow!("{what} {p} is not UTF-8: {e}"))
-}
+pub use crate::io::read_text_capped;
 
 /// 1-based line number of a byte offset.
 pub fn line_of(text: &str, offset: usize) -> usize {

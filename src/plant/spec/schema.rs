@@ -18,8 +18,9 @@ use crate::plant::model::{
 #[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct PlantSection {
-    /// Short name, used on the command line (`--plant NAME`).
-    pub name: String,
+    /// Short name, used on the command line (`--plant NAME`) and in the names
+    /// of result folders, so it follows [`crate::names`]' rule.
+    pub name: Spanned<String>,
     /// One-line summary shown by `cpsbench plants`.
     pub summary: String,
     /// Gymnasium-style id (`CartPole-v1`): the Python package registers the
@@ -345,9 +346,9 @@ pub struct PlantFile {
     pub constraint: Vec<TerminationSpec>,
     /// Reward.
     pub reward: RewardSpec,
-    /// Defaults for `cpsbench train` on this plant (`[defaults.train]`).
+    /// Defaults for the plant's runs (`[defaults.train]`).
     #[serde(default)]
-    pub defaults: Option<toml::Table>,
+    pub defaults: Option<DefaultsSpec>,
     /// Difficulty levels (`[levels.easy]`, …): noise, faults, disturbances and
     /// perturbations in `config.json`'s noise schema.
     #[serde(default)]
@@ -356,4 +357,15 @@ pub struct PlantFile {
     /// read by [`crate::control`].
     #[serde(default)]
     pub control: Option<toml::Table>,
+}
+
+/// The `[defaults]` table: only `[defaults.train]` today, so a misspelt
+/// `[defaults.trian]` is an error instead of settings silently ignored.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct DefaultsSpec {
+    /// Defaults for `cpsbench train` on this plant, in the training config's
+    /// field names (checked when a run resolves its config).
+    #[serde(default)]
+    pub train: Option<toml::Table>,
 }

@@ -7,6 +7,7 @@
 //! always reported the same way.
 
 mod finite;
+mod lengths;
 mod levels;
 mod mechanics;
 mod signals;
@@ -29,6 +30,18 @@ impl Ctx<'_> {
     /// An error at the line of a span.
     fn err(&self, span: Range<usize>, message: impl Into<String>) -> SpecError {
         self.at_line(line_of(self.text, span.start), message)
+    }
+
+    /// The line of the first `[NAME]` or `[NAME.…]` header (1 if there is none),
+    /// for tables read without spans.
+    fn line_of_table(&self, name: &str) -> usize {
+        self.text
+            .lines()
+            .position(|l| {
+                let l = l.trim_start();
+                l.starts_with(&format!("[{name}]")) || l.starts_with(&format!("[{name}."))
+            })
+            .map_or(1, |i| i + 1)
     }
 
     /// An error at a given line.
@@ -75,6 +88,7 @@ pub const MAX_HORIZON: usize = 10_000_000;
 pub(super) fn validate(f: &PlantFile, source: &str, text: &str) -> Result<PlantModel, SpecError> {
     let cx = Ctx { source, text };
     cx.finite_numbers()?;
+    cx.array_lengths(f)?;
     let (dt, substeps, horizon) = cx.plant_section(&f.plant)?;
     let bodies = cx.bodies(f)?;
     let joints = cx.joints(f, &bodies)?;
@@ -85,13 +99,16 @@ pub(super) fn validate(f: &PlantFile, source: &str, text: &str) -> Result<PlantM
     let terminations = cx.terminations(&f.termination, false, &bodies, &states, &actuators)?;
     let constraints = cx.terminations(&f.constraint, true, &bodies, &states, &actuators)?;
     cx.reward(&f.reward, states.len(), actuators.len())?;
+    if let Some(c) = &f.control {
+        crate::control::check_tables(c).map_err(|m| cx.at_line(cx.line_of_table("control"), m))?;
+    }
     let noop_action = actions
         .iter()
         .position(|a| a.levels.iter().all(|x| *x == 0.0))
         .unwrap_or(0);
     let p = &f.plant;
     let mut model = PlantModel {
-        name: p.name.clone(),
+        name: p.name.get_ref().clone(),
         summary: p.summary.clone(),
         id: cx.plant_id(p)?,
         gravity: p.gravity,
@@ -111,12 +128,7 @@ pub(super) fn validate(f: &PlantFile, source: &str, text: &str) -> Result<PlantM
         terminations,
         constraints,
         reward: f.reward.clone(),
-        train_defaults: f
-            .defaults
-            .as_ref()
-            .and_then(|d| d.get("train"))
-            .and_then(|t| t.as_table())
-            .cloned(),
+        train_defaults: f.defaults.as_ref().and_then(|d| d.train.clone()),
         levels: Vec::new(),
         control: f.control.clone(),
     };
@@ -131,6 +143,7 @@ impl Ctx<'_> {
         let Some(id) = &p.id else {
             let camel: String = p
                 .name
+                .get_ref()
                 .split(|c: char| !c.is_ascii_alphanumeric())
                 .filter(|w| !w.is_empty())
                 .map(|w| {
@@ -160,6 +173,17 @@ impl Ctx<'_> {
 
     /// `[plant]`: positive finite dt, at least one substep and one step.
     fn plant_section(&self, p: &PlantSection) -> Result<(f64, usize, usize), SpecError> {
+        // The name becomes part of every result folder of the plant's cells.
+        if let Err(why) = crate::names::check(p.name.get_ref()) {
+            return Err(self.err(
+                p.name.span(),
+                format!(
+                    "field `plant.name` {:?} {why}, and it becomes a folder name; use {}",
+                    p.name.get_ref(),
+                    crate::names::RULE
+                ),
+            ));
+        }
         let dt = *p.dt.get_ref();
         if !(dt > 0.0 && dt.is_finite()) {
             return Err(self.err(
