@@ -6,6 +6,11 @@
 mod common;
 use common::*;
 
+/// Bad files of one kind: (path, what the error must say).
+type BadFiles = Vec<(String, &'static str)>;
+/// A reading path: (args with FILE where the bad file goes, what the message calls it, the bad files).
+type Case<'a> = (Vec<&'a str>, &'a str, &'a BadFiles);
+
 /// Every reading path: a FIFO, `/dev/zero` and an oversize sparse file are
 /// refused within seconds, naming the file and the limit.
 #[test]
@@ -15,7 +20,7 @@ fn every_read_is_a_capped_regular_file() {
     let have_fifo = mkfifo(&d.join("probe.fifo"));
     // The three bad files of one extension: /dev/zero (through a symlink, as
     // some flags look at the extension), a FIFO, and a sparse file one byte over `limit`.
-    let bad_files = |ext: &str, limit: u64| -> Vec<(String, &'static str)> {
+    let bad_files = |ext: &str, limit: u64| -> BadFiles {
         let zero = d.join(format!("zero.{ext}"));
         let _ = std::os::unix::fs::symlink("/dev/zero", &zero);
         let big = d.join(format!("big.{ext}"));
@@ -35,12 +40,12 @@ fn every_read_is_a_capped_regular_file() {
     let policy = bad_files("safetensors", 256 << 20);
     let onnx = bad_files("onnx", 1 << 30);
     let script = bad_files("txt", 1 << 20);
-    let scripted: Vec<(String, &str)> = script
+    let scripted: BadFiles = script
         .iter()
         .map(|(f, w)| (format!("scripted:{f}"), *w))
         .collect();
     // (args with FILE where the bad file goes, what the message calls it, the bad files)
-    let cases: Vec<(Vec<&str>, &str, &Vec<(String, &str)>)> = vec![
+    let cases: Vec<Case> = vec![
         (vec!["plants", "FILE"], "plant file", &toml),
         (vec!["devices", "FILE"], "device file", &toml),
         (vec!["rollout", "--plant", "FILE"], "plant file", &toml),

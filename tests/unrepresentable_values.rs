@@ -272,7 +272,11 @@ fn with_huge_first_layer(bytes: &[u8]) -> Vec<u8> {
     );
     let mut out = bytes.to_vec();
     for (k, chunk) in out[8 + n + a..8 + n + b].chunks_mut(8).enumerate() {
-        let v = if (k % cols) % 2 == 0 { 1e300 } else { -1e300 };
+        let v = if (k % cols).is_multiple_of(2) {
+            1e300
+        } else {
+            -1e300
+        };
         chunk.copy_from_slice(&f64::to_le_bytes(v));
     }
     out

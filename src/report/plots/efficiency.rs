@@ -13,7 +13,7 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 use super::Ctx;
 use super::style::{
     FONT, GREY, Key, LEGEND_W, SIZE, color, draw_legend, fmt_seconds, fmt_thousands, pe,
-    plant_title,
+    plant_title, seeds_label, tick_decimals,
 };
 use crate::report::format::sig_decimals;
 use crate::report::work::{circuit_work, fmt_count, fmt_duration, hardware_seconds, updates};
@@ -32,7 +32,6 @@ pub(super) fn draw<DB: DrawingBackend>(
             (FONT, 26),
         )
         .map_err(pe)?;
-    let panels = main.split_evenly((2, 2));
     let series = &ctx.plant.series;
     let refs = paper_agents(ctx.paper, ctx.plant);
     let with_paper = refs.iter().any(|r| r.is_some());
@@ -149,6 +148,12 @@ pub(super) fn draw<DB: DrawingBackend>(
             ));
         }
     }
+    // Without a VQC there is no circuit panel: three panels in a row, not an empty fourth.
+    let panels = if circuits.is_empty() {
+        main.split_evenly((1, 3))
+    } else {
+        main.split_evenly((2, 2))
+    };
     bar_panel(
         &panels[0],
         "trained parameters (policy + critic)",
@@ -182,21 +187,23 @@ pub(super) fn draw<DB: DrawingBackend>(
         &per_1k,
         false,
     )?;
-    bar_panel(
-        &panels[3],
-        "VQC circuit executions in training",
-        "executions (log)",
-        &labels,
-        &circuits,
-        true,
-    )?;
+    if !circuits.is_empty() {
+        bar_panel(
+            &panels[3],
+            "VQC circuit executions in training",
+            "executions (log)",
+            &labels,
+            &circuits,
+            true,
+        )?;
+    }
 
     let mut keys = vec![Key::Heading("agent".into())];
     for (i, se) in series.iter().enumerate() {
         keys.push(Key::Bar(
             color(i),
             1.0,
-            format!("{} (n={})", se.label, se.cells.len()),
+            seeds_label(&se.label, se.cells.len()),
         ));
     }
     keys.push(Key::Heading("bars".into()));
@@ -327,7 +334,9 @@ fn bar_panel<DB: DrawingBackend>(
         let mut chart = bar_builder(area, caption)
             .build_cartesian_2d(xr, 0.0..top)
             .map_err(pe)?;
-        let y_fmt = |y: &f64| format!("{y:.*}", sig_decimals(top).saturating_sub(1));
+        // As many decimals as ~10 ticks over [0, top] need to stay distinct.
+        let decimals = tick_decimals(top);
+        let y_fmt = |y: &f64| format!("{y:.decimals$}");
         bar_mesh(&mut chart, n, &x_fmt, y_desc, &y_fmt)?;
         draw_bars(&mut chart, bars, None, |b, _, sd| {
             b.value + sd + 0.015 * top

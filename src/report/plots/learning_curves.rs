@@ -7,7 +7,8 @@ use plotters::prelude::*;
 
 use super::Ctx;
 use super::style::{
-    GREY, Key, LEGEND_W, SIZE, color, draw_legend, line_chart, pe, plant_title, y_range,
+    GREY, Key, LEGEND_W, SIZE, color, draw_legend, line_chart, pe, plant_title, seeds_label,
+    y_range,
 };
 use crate::report::{PlantResults, stats};
 
@@ -149,12 +150,7 @@ pub(super) fn draw<DB: DrawingBackend>(
                 col.stroke_width(3),
             ))
             .map_err(pe)?;
-        keys.push(Key::Line(
-            col,
-            4,
-            1.0,
-            format!("{} (n={})", c.label, c.seeds),
-        ));
+        keys.push(Key::Line(col, 4, 1.0, seeds_label(&c.label, c.seeds)));
     }
     if !untrained.is_empty() {
         keys.push(Key::Heading(format!(

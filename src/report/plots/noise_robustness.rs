@@ -5,7 +5,9 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::Ctx;
-use super::style::{Key, LEGEND_W, SIZE, color, draw_legend, line_chart, pe, plant_title, y_range};
+use super::style::{
+    Key, LEGEND_W, SIZE, color, draw_legend, line_chart, pe, plant_title, seeds_label, y_range,
+};
 use crate::report::stats;
 
 /// (σ, mean return, std across seeds) of one point of Fig. 4.
@@ -117,7 +119,7 @@ pub(super) fn draw<DB: DrawingBackend>(
         keys.push(Key::Marker(
             col,
             true,
-            format!("{} (n={})", se.label, se.cells.len()),
+            seeds_label(&se.label, se.cells.len()),
         ));
     }
     if !paper_lines.is_empty() {

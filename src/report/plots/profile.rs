@@ -7,7 +7,9 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::Ctx;
-use super::style::{Key, LEGEND_W, SIZE, color, draw_legend, line_chart, pe, plant_title};
+use super::style::{
+    Key, LEGEND_W, SIZE, color, draw_legend, line_chart, pe, plant_title, seeds_label,
+};
 use crate::report::compare::pooled_episodes;
 use crate::report::stats;
 use crate::report::tables::{per_seed, table1_sigma};
@@ -75,7 +77,7 @@ pub(super) fn draw<DB: DrawingBackend>(
         ),
         0,
     )?;
-    let mut keys = vec![Key::Heading(format!("agent ({what})"))];
+    let mut keys = vec![Key::Heading("agent".into())];
     for (i, (se, v)) in ctx.plant.series.iter().zip(&scores).enumerate() {
         if v.is_empty() {
             continue;
@@ -91,7 +93,7 @@ pub(super) fn draw<DB: DrawingBackend>(
             color(i),
             3,
             1.0,
-            format!("{} (n={})", se.label, se.cells.len()),
+            seeds_label(&se.label, se.cells.len()),
         ));
     }
     draw_legend(&legend, &keys)

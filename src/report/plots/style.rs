@@ -169,12 +169,28 @@ pub(super) fn plant_title(plant: &PlantResults) -> String {
     plant.name.clone()
 }
 
+/// A legend entry: the series label and how many training seeds it averages.
+pub(super) fn seeds_label(label: &str, seeds: usize) -> String {
+    let s = if seeds == 1 { "" } else { "s" };
+    format!("{label} ({seeds} seed{s})")
+}
+
+/// Decimals that keep ~10 tick labels over `span` distinct (0 for returns,
+/// 1 for fractions in [0, 1]): a step of span/10 needs ⌈−log₁₀ step⌉ of them.
+pub(super) fn tick_decimals(span: f64) -> usize {
+    if !(span.is_finite() && span > 0.0) {
+        return 0;
+    }
+    (-(span / 10.0).log10()).ceil().clamp(0.0, 6.0) as usize
+}
+
 /// A line chart's drawing context: f64 × f64 axes.
 pub(super) type LineChart<'a, DB> =
     ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 
 /// A line chart of Figs. 2–4 on `area`, titled, with its axes, labels and a
-/// light grid drawn: x labels with `x_decimals` decimals, y labels whole.
+/// light grid drawn: x labels with at least `x_decimals` decimals, and both
+/// axes with as many as their range needs to stay distinct ([`tick_decimals`]).
 pub(super) fn line_chart<'a, DB: DrawingBackend>(
     area: &'a DrawingArea<DB, Shift>,
     title: String,
@@ -185,6 +201,9 @@ pub(super) fn line_chart<'a, DB: DrawingBackend>(
 ) -> anyhow::Result<LineChart<'a, DB>> {
     // At most one x label per ~90 px, so a narrow panel's labels do not collide.
     let x_labels = (area.dim_in_pixel().0 / 90).clamp(2, 10) as usize;
+    let y_decimals = tick_decimals(y.end - y.start);
+    // A narrow x range (one σ, padded to ±0.01) needs more than the caller's decimals.
+    let x_decimals = x_decimals.max(tick_decimals(x.end - x.start));
     let mut chart = ChartBuilder::on(area)
         .caption(title, (FONT, 28))
         .margin(18)
@@ -200,7 +219,7 @@ pub(super) fn line_chart<'a, DB: DrawingBackend>(
         .label_style((FONT, 18))
         .x_labels(x_labels)
         .x_label_formatter(&|x| format!("{x:.x_decimals$}"))
-        .y_label_formatter(&|y| format!("{y:.0}"))
+        .y_label_formatter(&|y| format!("{y:.y_decimals$}"))
         .light_line_style(TRANSPARENT)
         .bold_line_style(RGBColor(215, 215, 215))
         .draw()
