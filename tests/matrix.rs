@@ -169,7 +169,7 @@ fn bad_matrix_files_get_clear_errors() {
         (
             "duplicate_cells",
             base.replace("seeds = [0, 1, 2]", "seeds = [0, 1, 1]"),
-            "duplicate cell key `cartpole__mlp-8__s1__n0`",
+            "`matrix.seeds` lists 1 twice (entries 2 and 3)",
         ),
         (
             "unknown_field",

@@ -67,6 +67,14 @@ fn flag_words(e: anyhow::Error) -> anyhow::Error {
             "{} is in use by {holder}; wait for it to finish or choose another --out (nothing was changed)",
             dir.display()
         ),
+        Some(E::ForeignFiles { dir, file }) => anyhow::anyhow!(
+            "{} holds {file} but no matrix.json: it is not a matrix result, and a matrix run would overwrite it; choose another --out (nothing was changed)",
+            dir.display()
+        ),
+        Some(E::NotADirectory { dir }) => anyhow::anyhow!(
+            "--out {} is not a directory (nothing was changed)",
+            dir.display()
+        ),
         None => e,
     }
 }

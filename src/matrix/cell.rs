@@ -6,15 +6,16 @@ use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
 
+use super::conditions::Condition;
 use super::store;
 use super::{Cell, Matrix, RecordMode};
-use crate::eval::{self, HardwareLevel};
+use crate::eval;
 use crate::noise::NoiseConfig;
 use crate::plant::{PlantSpec, spec};
 use crate::policy::Inference;
 use crate::policy::onnx::OnnxPolicy;
 use crate::results::Timing;
-use crate::train::{self, AgentKind};
+use crate::train;
 
 /// Outcome of one cell.
 #[derive(Debug, Clone)]
@@ -152,63 +153,6 @@ fn run_evaluated_cell(
     ))
 }
 
-/// One evaluation condition of a cell: σ (index `sigma_index` of the sweep),
-/// the action mode, and the hardware-noise level for a VQC.
-#[derive(Clone, Debug)]
-struct Condition {
-    hardware: Option<HardwareLevel>,
-    challenge: Option<super::challenge::Challenge>,
-    sigma_index: usize,
-    sigma: f64,
-    greedy: bool,
-}
-
-/// The evaluation conditions of a cell, in result-file order: every σ in each
-/// action mode ([`Matrix::eval_modes`]); for a VQC agent of a matrix with a
-/// hardware sweep, those under the sweep's first level, then every further
-/// level at the first σ in the primary mode (a level × σ × mode grid would
-/// multiply the evaluation cost for little: σ, action mode and gate noise are
-/// studied one at a time).
-fn conditions(m: &Matrix, cell: &Cell) -> Vec<Condition> {
-    let quantum = cell.onnx.is_none() && cell.config.agent == AgentKind::Quantum;
-    let first = m.eval_hardware.first().filter(|_| quantum);
-    let mut out = Vec::new();
-    for greedy in m.eval_modes() {
-        for (j, s) in m.eval_noise.iter().enumerate() {
-            out.push(Condition {
-                hardware: first.cloned(),
-                challenge: None,
-                sigma_index: j,
-                sigma: *s,
-                greedy,
-            });
-        }
-    }
-    if first.is_some() {
-        for h in &m.eval_hardware[1..] {
-            out.push(Condition {
-                hardware: Some(h.clone()),
-                challenge: None,
-                sigma_index: 0,
-                sigma: m.eval_noise[0],
-                greedy: m.greedy,
-            });
-        }
-    }
-    // Challenges run at the first σ in the primary mode, under the VQC's
-    // first hardware level (if any), as every other single-σ study does.
-    for ch in m.challenges.iter().filter(|c| c.applies_to(&cell.plant)) {
-        out.push(Condition {
-            hardware: first.cloned(),
-            challenge: Some(ch.clone()),
-            sigma_index: 0,
-            sigma: m.eval_noise[0],
-            greedy: m.greedy,
-        });
-    }
-    out
-}
-
 /// Evaluates `policy` under every condition of the cell (and records, if the
 /// matrix says so, into `dir`). Returns the evaluations, their wall seconds
 /// and steps. Every condition uses the same episode seeds (common random
@@ -224,7 +168,7 @@ fn evaluate_cell(
     let t_eval = Instant::now();
     let mut evals = Vec::new();
     let mut eval_steps = 0usize;
-    let conditions = conditions(m, cell);
+    let conditions = super::conditions::of_cell(m, cell);
     for c in &conditions {
         let setup = eval_setup(cell, spec, c);
         let r = eval::evaluate(policy, &setup, m.episodes_for(c.greedy))?;

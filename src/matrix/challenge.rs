@@ -61,11 +61,15 @@ pub struct SweepPoint {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(super) struct SweepSpec {
-    name: String,
+    /// The sweep's name (its label prefix and figure name).
+    pub name: String,
+    /// The plants it applies to (empty: every plant).
     #[serde(default)]
-    plants: Vec<String>,
-    param: String,
-    values: Vec<f64>,
+    pub plants: Vec<String>,
+    /// The parameter path it sets.
+    pub param: String,
+    /// The values, one condition each.
+    pub values: Vec<f64>,
 }
 
 impl Challenge {
@@ -144,6 +148,12 @@ pub(super) fn resolve(
                 anyhow::anyhow!("`challenges[{i}].plants`: {}", e.message())
             })?,
         };
+        // The evaluation sets σ itself: a challenge's own would be overwritten.
+        if t.contains_key("sigma") {
+            anyhow::bail!(
+                "`challenges[{i}]` (`{name}`): `sigma` does not apply: every challenge is evaluated at the first σ of `matrix.eval_noise` (use `obs_noise` for extra measurement noise)"
+            );
+        }
         let noise: NoiseConfig =
             toml::Value::Table(t)
                 .try_into()

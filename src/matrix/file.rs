@@ -253,6 +253,7 @@ impl Matrix {
         })?;
         let m = &f.matrix;
         let bad = |msg: String| anyhow::anyhow!("{source}: {msg}");
+        super::axes::check_distinct(m, &f.sweeps, &f.challenges, &f.agents).map_err(bad)?;
         if m.plants.is_empty() {
             return Err(bad(
                 "`matrix.plants` is empty: list at least one plant".into()
@@ -313,6 +314,7 @@ impl Matrix {
         for p in &m.plants {
             specs.push(spec::resolve(p).map_err(|e| bad(format!("plant `{p}`: {e:#}")))?);
         }
+        super::axes::check_distinct_plants(&m.plants, &specs).map_err(bad)?;
         let agents = super::cells::resolve_agents(m, &f.agents, source)?;
         // An ONNX model that does not fit a plant is refused now, not cell by cell.
         for (name, a) in &agents.onnx {

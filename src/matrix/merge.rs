@@ -11,9 +11,12 @@ use crate::results;
 /// Combines shard directories into `out`: checks they ran the same matrix,
 /// copies their cells (identical cells may appear in several), and rebuilds
 /// `summary.csv`, holding the lock on `out` ([`super::lock_out`]) meanwhile.
-/// Every cell is verified first (files present, parsing, matching `done.json`
-/// and today's plant file): a damaged cell is an error naming it. Returns the matrix, the number of cells copied and whether
-/// the matrix is now complete.
+/// Every cell is verified first (files present, parsing, one row per
+/// evaluation condition of the matrix, matching `done.json`, today's build
+/// and plant file): a damaged cell in a shard is an error naming it, one
+/// already in `out` is replaced. `out` must not hold another matrix's results
+/// ([`store::check_same_matrix`]). Returns the matrix, the number of cells
+/// copied and whether the matrix is now complete.
 pub fn merge(dirs: &[PathBuf], out: &Path) -> anyhow::Result<(Matrix, usize, bool)> {
     if dirs.is_empty() {
         anyhow::bail!("merge needs at least one shard directory");
@@ -42,8 +45,10 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> anyhow::Result<(Matrix, usize, boo
         }
     }
     let (m, src, _) = matrix.expect("at least one");
+    store::check_out_is_dir(out)?;
     crate::io::ensure_writable_dir(out)?;
     let _lock = super::lock::lock_out(out, "merge")?;
+    store::check_same_matrix(&m, out)?;
     let out_matrix = out.join(results::MATRIX_JSON);
     if out_matrix.exists() && Matrix::read_json(&out_matrix)? != m {
         return Err(StoreError::DifferentMatrix {
@@ -72,10 +77,20 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> anyhow::Result<(Matrix, usize, boo
                 );
             }
             let target = cell_dir(out, &c.key);
+            let same_dir = d.canonicalize().ok() == out.canonicalize().ok();
+            // A damaged cell already in `out` (a merge into an earlier
+            // result) is replaced by the shard's verified copy, never kept.
+            if cell_complete(out, &c.key)
+                && !same_dir
+                && super::verify::damage(&m, &c, out, plant_text).is_some()
+            {
+                std::fs::remove_dir_all(&target)
+                    .map_err(|e| anyhow::anyhow!("cannot remove {}: {e}", target.display()))?;
+            }
             if cell_complete(out, &c.key) {
                 let a = std::fs::read(cell_dir(d, &c.key).join(results::EVAL))?;
                 let b = std::fs::read(target.join(results::EVAL))?;
-                if a != b && d.canonicalize().ok() != out.canonicalize().ok() {
+                if a != b && !same_dir {
                     anyhow::bail!(
                         "cell {} differs between shards ({}): results are not reproducible",
                         c.key,

@@ -3,7 +3,8 @@
 //!
 //! ```text
 //! matrix.toml ─► file (schema, validation) ─► cells (presets, layering, seeds)
-//!             ─► run (shard, resume, thread pool) ─► cell (train, evaluate, record)
+//!             ─► run (shard, resume, thread pool) ─► cell (train, evaluate under
+//!                conditions, record)
 //!             ─► store (cells/<key>/, atomic) ─► summary (summary.csv) ◄─ merge (shards)
 //! ```
 //!
@@ -19,9 +20,15 @@
 //!   a second one refuses at once, naming the holder. The kernel drops the lock
 //!   when its holder dies, so a killed run never leaves a stale lock.
 //! - **Verified resume.** `done.json` records the size and FNV-1a of every file of
-//!   the cell, and the hashes of its config and plant file; a resumed run keeps a
-//!   cell only if all of these match and its files parse, and recomputes it
+//!   the cell, and the hashes of its config and plant file; a resumed run (and
+//!   `merge`) keeps a cell only if all of these match, its files parse and hold
+//!   one row per evaluation condition the matrix evaluates it under (σ × action
+//!   mode, hardware levels, challenges: derived from the very function that
+//!   computes them, `conditions.rs`) with finite numbers, and recomputes it
 //!   otherwise (a changed plant file, a damaged or missing file).
+//! - **Never someone else's folder.** A run or merge refuses an `out` that is
+//!   a file, holds another matrix's results (cells or a `summary.csv`), or
+//!   holds a file a run writes without a `matrix.json`; nothing there changes.
 //! - **Failed cells.** A cell whose training or evaluation fails or panics is
 //!   listed (with its error) in `failed.json` and the run's summary; the other
 //!   cells go on, and a resumed run retries it.
@@ -31,9 +38,11 @@
 //!
 //! The files of a result directory are typed in [`crate::results`].
 
+mod axes;
 mod cell;
 mod cells;
 pub mod challenge;
+mod conditions;
 mod file;
 mod lock;
 mod merge;
@@ -50,3 +59,4 @@ pub use merge::merge;
 pub use run::{RunOptions, RunSummary, Shard, run};
 pub use store::{StoreError, cell_complete, eval_csv};
 pub use summary::{text_summary, write_summary};
+pub use verify::check_cell_files;

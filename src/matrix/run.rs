@@ -114,11 +114,13 @@ fn progress_bar(len: usize, visible: bool) -> indicatif::ProgressBar {
 /// Runs (this shard of) a matrix into `opts.out`.
 ///
 /// Fails with a [`StoreError`] when another run or merge holds `out`, when
-/// `out` holds another matrix's cells, or holds this matrix's finished cells
-/// without `resume`. A cell that fails (an error or a panic) does not stop the
+/// `out` is not a directory, holds another matrix's results or files a run
+/// writes without a `matrix.json` ([`store::check_same_matrix`]), or holds
+/// this matrix's finished cells without `resume`. A cell that fails (an error or a panic) does not stop the
 /// others: it is listed in [`RunSummary::failed`] and `failed.json`, and
 /// `summary.csv` holds the cells that finished.
 pub fn run(m: &Matrix, opts: &RunOptions) -> anyhow::Result<RunSummary> {
+    store::check_out_is_dir(&opts.out)?;
     crate::io::ensure_writable_dir(&opts.out)?;
     let _lock = lock::lock_out(&opts.out, "matrix")?;
     store::check_same_matrix(m, &opts.out)?;

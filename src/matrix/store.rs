@@ -54,6 +54,24 @@ pub enum StoreError {
         /// `key: error` per failed cell.
         errors: Vec<String>,
     },
+    /// `out` has no `matrix.json` but holds a file or folder a matrix run
+    /// writes (`summary.csv`, `cells/`, `report/`…): someone else's, never overwritten.
+    #[error(
+        "{} holds {file} but no matrix.json: it is not a matrix result, and a matrix run would overwrite it; choose another output directory (nothing was changed)",
+        .dir.display()
+    )]
+    ForeignFiles {
+        /// The output directory.
+        dir: PathBuf,
+        /// The first such entry.
+        file: String,
+    },
+    /// `out` exists and is not a directory.
+    #[error("{} is not a directory; choose an output directory (nothing was changed)", .dir.display())]
+    NotADirectory {
+        /// The output path.
+        dir: PathBuf,
+    },
     /// Another run or merge holds the lock on `out`.
     #[error(
         "{} is in use by {holder}; wait for it to finish or choose another output directory (nothing was changed)",
@@ -204,27 +222,94 @@ pub(super) fn write_cell_results(
     crate::io::write_json(&dir.join(results::DONE), &done)
 }
 
-/// Fails if `out/matrix.json` holds a different matrix whose cells are there
-/// too. A different matrix may only replace one that left no finished cells
-/// (e.g. a committed summary without its cells): results are never mixed.
+/// The entries of an output directory a matrix run or merge writes (beside
+/// `matrix.json` and the lock): a folder without `matrix.json` that holds one
+/// of them is not ours to overwrite.
+const RESULT_ENTRIES: [&str; 5] = [
+    results::SUMMARY,
+    "matrix.toml",
+    "cells",
+    "report",
+    results::FAILED,
+];
+
+/// Fails if `out` exists and is not a directory: before anything is created
+/// in it (a lock file, a probe), so the error says what is wrong.
+pub(super) fn check_out_is_dir(out: &Path) -> anyhow::Result<()> {
+    match std::fs::metadata(out) {
+        Ok(md) if !md.is_dir() => Err(StoreError::NotADirectory {
+            dir: out.to_path_buf(),
+        }
+        .into()),
+        _ => Ok(()),
+    }
+}
+
+/// Fails unless `out` may receive matrix `m`'s results: it holds no results
+/// of another matrix (a different `matrix.json` with finished cells or a
+/// `summary.csv` with rows), and, without a `matrix.json`, none of the files
+/// a run writes (someone else's `summary.csv` or `report/`). A different
+/// matrix may replace only a `matrix.json` that left no results beside it:
+/// results are never mixed, overwritten or deleted.
 pub(super) fn check_same_matrix(m: &Matrix, out: &Path) -> anyhow::Result<()> {
     let path = out.join(results::MATRIX_JSON);
     if !path.exists() {
+        if let Some(file) = RESULT_ENTRIES
+            .iter()
+            .find(|e| out.join(e).symlink_metadata().is_ok())
+        {
+            // An empty `cells/` is what a run killed at once leaves behind.
+            let empty_cells = *file == "cells"
+                && std::fs::read_dir(out.join(file)).is_ok_and(|mut d| d.next().is_none());
+            if !empty_cells {
+                return Err(StoreError::ForeignFiles {
+                    dir: out.to_path_buf(),
+                    file: (*file).to_string(),
+                }
+                .into());
+            }
+        }
         return Ok(());
     }
     // An unreadable or older matrix.json (one that cannot name its cells) is
     // still protected: any finished cell in the folder counts.
     let old = Matrix::read_json(&path).ok();
+    if old.as_ref() == Some(m) {
+        return Ok(());
+    }
     let has_cells = std::fs::read_dir(out.join("cells"))
         .map(|d| d.flatten().any(|e| e.path().join(results::DONE).exists()))
         .unwrap_or(false);
-    if old.as_ref() != Some(m) && has_cells {
+    let has_summary = summary_has_rows(&out.join(results::SUMMARY));
+    if has_cells || has_summary {
         return Err(StoreError::DifferentMatrix {
             dir: out.to_path_buf(),
         }
         .into());
     }
     Ok(())
+}
+
+/// Whether the file at `path` is a `summary.csv` with at least one row (only
+/// its beginning is read; anything there that is not a regular file counts as
+/// results, so a FIFO never blocks and is never replaced).
+fn summary_has_rows(path: &Path) -> bool {
+    use std::io::Read as _;
+    match std::fs::metadata(path) {
+        Err(_) => false,
+        Ok(md) if !md.is_file() => true,
+        Ok(_) => {
+            let mut head = Vec::new();
+            let read = std::fs::File::open(path)
+                .and_then(|f| f.take(64 * 1024).read_to_end(&mut head))
+                .is_ok();
+            !read
+                || String::from_utf8_lossy(&head)
+                    .lines()
+                    .skip(1)
+                    .any(|l| !l.trim().is_empty())
+        }
+    }
 }
 
 /// Copies a directory tree (a finished cell) file by file.

@@ -20,13 +20,15 @@
 //! byte-identical Markdown.
 //!
 //! The modules, in the order the data flows: `study.rs` loads the directory
-//! (through the typed rows of [`crate::results`]), [`stats`] summarises seeds,
+//! (through the typed rows of [`crate::results`], after `damage.rs` has
+//! checked every cell), [`stats`] summarises seeds,
 //! [`tables`], [`work`] (efficiency at equal work), `compare.rs` (probability of
 //! improvement, performance profiles) and `markdown.rs` write `summary.md`, [`plots`] draws one file per
 //! figure, `paper.rs` holds the paper's numbers and `format.rs` the number formats.
 
 pub mod challenges;
 mod compare;
+mod damage;
 mod format;
 pub mod hardware;
 mod markdown;
@@ -65,8 +67,10 @@ pub struct ReportSummary {
 /// (`summary.md` and, per plant, the four plots as PNG and SVG).
 ///
 /// Fails with a message naming the file when `matrix.json`, `summary.csv` or a
-/// cell's `reward_log.csv` is missing or malformed. A missing `timing.json`
-/// is not fatal: its columns read "n/a".
+/// cell's `reward_log.csv` is missing or malformed, and naming every damaged
+/// cell (a file missing, truncated or edited, a non-finite number, a summary
+/// out of date with its cells) with how to recompute it: a report never shows
+/// `NaN ± NaN`. A missing `timing.json` is not fatal: its columns read "n/a".
 pub fn write_report(dir: &Path) -> anyhow::Result<ReportSummary> {
     let study = Study::load(dir)?;
     let out = dir.join("report");

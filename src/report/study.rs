@@ -127,13 +127,16 @@ pub struct Study {
 
 impl Study {
     /// Loads `dir/matrix.json`, `dir/summary.csv` and every cell's
-    /// `reward_log.csv` (and `timing.json`, if present).
+    /// `reward_log.csv` (and `timing.json`, if present). Fails naming every
+    /// damaged cell (a file missing, truncated or edited, a non-finite number,
+    /// a summary out of date with its cells) rather than report it.
     pub fn load(dir: &Path) -> anyhow::Result<Study> {
         if !dir.is_dir() {
             bail!("matrix result directory {} does not exist", dir.display());
         }
         let meta = Matrix::read_json(&dir.join(results::MATRIX_JSON))?;
         let all_rows = read_summary(&dir.join(results::SUMMARY))?;
+        super::damage::refuse_damaged(dir, &meta, &all_rows)?;
         // The challenge conditions (levels, sweeps, fault sets) have their own section.
         let (challenges, all_rows): (Vec<SummaryRow>, Vec<SummaryRow>) = all_rows
             .into_iter()
