@@ -142,8 +142,14 @@ fn check_shipped(name: &str) {
     );
     let summary = std::fs::read(single.join("summary.csv")).unwrap();
 
-    // A resumed run checks every cell and keeps all of them.
-    let o = ok("the resumed run", matrix(&file, &single, &["--resume"]));
+    // A resumed run checks every cell and keeps all of them, even with the
+    // file named by another path (a job started from another directory).
+    let respelt = file
+        .parent()
+        .unwrap()
+        .join(".")
+        .join(file.file_name().unwrap());
+    let o = ok("the resumed run", matrix(&respelt, &single, &["--resume"]));
     assert!(
         stdout(&o).contains(&format!(
             "0 cell(s) computed, {cells} kept from before, 0 failed"
@@ -190,6 +196,69 @@ fn check_shipped(name: &str) {
 
     // The report reads every cell of it.
     ok("the report", run(&["report", merged.to_str().unwrap()]));
+}
+
+/// Shards started with the matrix file named by different paths (relative,
+/// with `./`, absolute) are one matrix: they merge into the single run's summary.
+#[test]
+fn shards_of_one_file_named_by_different_paths_merge() {
+    let d = tmpdir();
+    let file = shrink(&manifest("assets/matrices/challenges.toml"), d.path());
+    let single = d.path().join("single");
+    ok("the run", matrix(&file, &single, &[]));
+    let spellings = [
+        file.clone(),
+        file.parent()
+            .unwrap()
+            .join(".")
+            .join(file.file_name().unwrap()),
+    ];
+    let shards: Vec<PathBuf> = (0..2).map(|i| d.path().join(format!("shard{i}"))).collect();
+    for (i, (s, f)) in shards.iter().zip(&spellings).enumerate() {
+        ok("a shard", matrix(f, s, &["--shard", &format!("{i}/2")]));
+    }
+    let merged = d.path().join("merged");
+    ok(
+        "merge",
+        run(&[
+            "merge",
+            shards[0].to_str().unwrap(),
+            shards[1].to_str().unwrap(),
+            "--out",
+            merged.to_str().unwrap(),
+            "--no-report",
+        ]),
+    );
+    assert_eq!(
+        std::fs::read(merged.join("summary.csv")).unwrap(),
+        std::fs::read(single.join("summary.csv")).unwrap()
+    );
+}
+
+/// An ONNX agent is its model, not the folder it sits in: the same model
+/// copied elsewhere (another checkout, another machine) resumes every cell.
+#[test]
+fn an_onnx_model_moved_elsewhere_resumes() {
+    let d = tmpdir();
+    let file = shrink(&manifest("assets/matrices/onnx-demo.toml"), d.path());
+    let out = d.path().join("out");
+    ok("the run", matrix(&file, &out, &[]));
+    let cells = std::fs::read_dir(out.join("cells")).unwrap().count();
+    let model = manifest("examples/python/cartpole_reinforce.onnx");
+    let moved = d.path().join("elsewhere/model.onnx");
+    std::fs::create_dir_all(moved.parent().unwrap()).unwrap();
+    std::fs::copy(&model, &moved).unwrap();
+    let text = std::fs::read_to_string(&file).unwrap();
+    let old = model.canonicalize().unwrap().display().to_string();
+    assert!(text.contains(&old), "{text}");
+    std::fs::write(&file, text.replace(&old, &moved.display().to_string())).unwrap();
+    let o = ok("the resumed run", matrix(&file, &out, &["--resume"]));
+    assert!(
+        stdout(&o).contains(&format!("0 cell(s) computed, {cells} kept from before")),
+        "{}\n{}",
+        stdout(&o),
+        stderr(&o)
+    );
 }
 
 /// The shipped matrix files this test covers: a new file must be added here

@@ -34,7 +34,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> anyhow::Result<(Matrix, usize, boo
                 matrix = Some((m, src, d.clone()));
             }
             Some((m0, _, d0)) => {
-                if &m != m0 {
+                if !store::same_matrix(&m, m0) {
                     anyhow::bail!(
                         "{} and {} ran different matrices; only shards of one matrix can be merged",
                         d0.display(),
@@ -50,7 +50,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> anyhow::Result<(Matrix, usize, boo
     let _lock = super::lock::lock_out(out, "merge")?;
     store::check_same_matrix(&m, out)?;
     let out_matrix = out.join(results::MATRIX_JSON);
-    if out_matrix.exists() && Matrix::read_json(&out_matrix)? != m {
+    if out_matrix.exists() && !store::same_matrix(&Matrix::read_json(&out_matrix)?, &m) {
         return Err(StoreError::DifferentMatrix {
             dir: out.to_path_buf(),
         }
@@ -58,7 +58,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> anyhow::Result<(Matrix, usize, boo
     }
     m.write_json(&out_matrix)?;
     write_text(&out.join("matrix.toml"), &src)?;
-    std::fs::create_dir_all(out.join("cells"))?;
+    store::create_cells_dir(out)?;
     let mut copied = 0;
     let plants = super::verify::plant_texts(&m)?;
     for c in m.cells()? {
@@ -102,7 +102,8 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> anyhow::Result<(Matrix, usize, boo
             let tmp = store::partial_dir(out, &c.key);
             let _ = std::fs::remove_dir_all(&tmp);
             store::copy_dir(&cell_dir(d, &c.key), &tmp)?;
-            std::fs::rename(&tmp, &target)?;
+            std::fs::rename(&tmp, &target)
+                .map_err(|e| anyhow::anyhow!("cannot finish cell {}: {e}", target.display()))?;
             copied += 1;
         }
     }

@@ -162,7 +162,7 @@ pub fn run(m: &Matrix, opts: &RunOptions) -> anyhow::Result<RunSummary> {
     }
     m.write_json(&opts.out.join(results::MATRIX_JSON))?;
     write_text(&opts.out.join("matrix.toml"), &opts.source_text)?;
-    std::fs::create_dir_all(opts.out.join("cells"))?;
+    store::create_cells_dir(&opts.out)?;
     store::clear_partials(&opts.out)?;
     let todo: Vec<&Cell> = mine
         .iter()

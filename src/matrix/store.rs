@@ -104,9 +104,11 @@ pub fn cell_complete(out: &Path, key: &str) -> bool {
 pub(super) fn fresh_partial(out: &Path, key: &str) -> anyhow::Result<PathBuf> {
     let partial = partial_dir(out, key);
     if partial.exists() {
-        std::fs::remove_dir_all(&partial)?;
+        std::fs::remove_dir_all(&partial)
+            .with_context(|| format!("cannot remove {}", partial.display()))?;
     }
-    std::fs::create_dir_all(&partial)?;
+    std::fs::create_dir_all(&partial)
+        .with_context(|| format!("cannot create {}", partial.display()))?;
     Ok(partial)
 }
 
@@ -114,14 +116,18 @@ pub(super) fn fresh_partial(out: &Path, key: &str) -> anyhow::Result<PathBuf> {
 pub(super) fn finish_cell(out: &Path, key: &str, partial: &Path) -> anyhow::Result<()> {
     let final_dir = cell_dir(out, key);
     if final_dir.exists() {
-        std::fs::remove_dir_all(&final_dir)?;
+        std::fs::remove_dir_all(&final_dir)
+            .with_context(|| format!("cannot replace {}", final_dir.display()))?;
     }
     std::fs::rename(partial, &final_dir).with_context(|| format!("cannot finish cell {key}"))
 }
 
 /// Removes the partial directories of cells killed mid-run: they are never trusted.
 pub(super) fn clear_partials(out: &Path) -> anyhow::Result<()> {
-    for e in std::fs::read_dir(out.join("cells"))?.flatten() {
+    let cells = out.join("cells");
+    let entries =
+        std::fs::read_dir(&cells).with_context(|| format!("cannot list {}", cells.display()))?;
+    for e in entries.flatten() {
         let n = e.file_name().to_string_lossy().into_owned();
         if n.starts_with('.') && n.ends_with(".partial") {
             let _ = std::fs::remove_dir_all(e.path());
@@ -222,6 +228,28 @@ pub(super) fn write_cell_results(
     crate::io::write_json(&dir.join(results::DONE), &done)
 }
 
+/// Whether `a` and `b` are the same matrix: equal but for where things were
+/// found, not what they are — each agent layer's source names the matrix
+/// file as it was spelt on the command line (`m.toml`, `./m.toml`, an
+/// absolute path), and an ONNX agent's model is identified by its hash, not by
+/// the folder it sits in. Resuming or merging a run started from another
+/// directory, or on another machine, is the same study.
+pub(super) fn same_matrix(a: &Matrix, b: &Matrix) -> bool {
+    let unsourced = |m: &Matrix| {
+        let mut m = m.clone();
+        for layers in m.agent_layers.values_mut() {
+            for l in layers {
+                l.source.clear();
+            }
+        }
+        for o in m.onnx_agents.values_mut() {
+            o.path = PathBuf::new();
+        }
+        m
+    };
+    a == b || unsourced(a) == unsourced(b)
+}
+
 /// The entries of an output directory a matrix run or merge writes (beside
 /// `matrix.json` and the lock): a folder without `matrix.json` that holds one
 /// of them is not ours to overwrite.
@@ -274,7 +302,7 @@ pub(super) fn check_same_matrix(m: &Matrix, out: &Path) -> anyhow::Result<()> {
     // An unreadable or older matrix.json (one that cannot name its cells) is
     // still protected: any finished cell in the folder counts.
     let old = Matrix::read_json(&path).ok();
-    if old.as_ref() == Some(m) {
+    if old.as_ref().is_some_and(|old| same_matrix(old, m)) {
         return Ok(());
     }
     let has_cells = std::fs::read_dir(out.join("cells"))
@@ -312,15 +340,24 @@ fn summary_has_rows(path: &Path) -> bool {
     }
 }
 
+/// Creates `out/cells` (naming it when something else is in the way).
+pub(super) fn create_cells_dir(out: &Path) -> anyhow::Result<()> {
+    let cells = out.join("cells");
+    std::fs::create_dir_all(&cells).with_context(|| format!("cannot create {}", cells.display()))
+}
+
 /// Copies a directory tree (a finished cell) file by file.
 pub(super) fn copy_dir(from: &Path, to: &Path) -> anyhow::Result<()> {
-    std::fs::create_dir_all(to)?;
-    for e in std::fs::read_dir(from)?.flatten() {
+    std::fs::create_dir_all(to).with_context(|| format!("cannot create {}", to.display()))?;
+    let entries =
+        std::fs::read_dir(from).with_context(|| format!("cannot list {}", from.display()))?;
+    for e in entries.flatten() {
         let p = e.path();
         if p.is_dir() {
             copy_dir(&p, &to.join(e.file_name()))?;
         } else {
-            std::fs::copy(&p, to.join(e.file_name()))?;
+            std::fs::copy(&p, to.join(e.file_name()))
+                .with_context(|| format!("cannot copy {} to {}", p.display(), to.display()))?;
         }
     }
     Ok(())
