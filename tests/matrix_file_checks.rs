@@ -133,6 +133,22 @@ fn a_value_listed_twice_on_any_axis_is_refused() {
             &["`sweeps[0]` and `sweeps[1]` are both named `pm`"],
         ),
         (
+            "sweep_plants",
+            matrix_text(
+                "",
+                "[[sweeps]]\nname = \"pm\"\nplants = [\"cartpole\", \"cartpole\"]\nparam = \"bodies.pole.mass\"\nvalues = [0.1]\n",
+            ),
+            &["`sweeps[0].plants` (`pm`) lists `cartpole` twice"],
+        ),
+        (
+            "challenge_plants",
+            matrix_text(
+                "",
+                "[[challenges]]\nname = \"x\"\nplants = [\"cartpole\", \"cartpole\"]\nfaults = []\n",
+            ),
+            &["`challenges[0].plants` lists \"cartpole\" twice"],
+        ),
+        (
             "challenge_names",
             matrix_text("", &(challenge("tb") + "\n" + &challenge("tb"))),
             &["`challenges[0]` and `challenges[1]` are both named `tb`"],

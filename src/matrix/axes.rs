@@ -82,6 +82,13 @@ pub(super) fn check_distinct(
         ));
     }
     for (k, s) in sweeps.iter().enumerate() {
+        if let Some((i, j)) = duplicate(&s.plants, |a, b| a == b) {
+            return Err(format!(
+                "`sweeps[{k}].plants` (`{}`) lists `{}` twice (entries {i} and {j})",
+                s.name,
+                s.plants[i - 1]
+            ));
+        }
         if let Some((i, j)) = duplicate(&s.values, |a, b| a == b) {
             return Err(format!(
                 "`sweeps[{k}].values` (`{}`) lists {:?} twice (entries {i} and {j}); each value of an axis must be listed once",
@@ -98,14 +105,25 @@ pub(super) fn check_distinct(
             .map(|t| t.get("name").and_then(|v| v.as_str()).map(String::from))
             .collect()
     };
-    let challenges = named(challenges);
-    if let Some(d) = duplicate(&challenges, |a, b| a.is_some() && a == b) {
+    let challenge_names = named(challenges);
+    if let Some(d) = duplicate(&challenge_names, |a, b| a.is_some() && a == b) {
         return Err(format!(
             "`challenges[{}]` and `challenges[{}]` are both named `{}`; each challenge needs its own name (its label in the results)",
             d.0 - 1,
             d.1 - 1,
-            challenges[d.0 - 1].as_deref().unwrap_or_default()
+            challenge_names[d.0 - 1].as_deref().unwrap_or_default()
         ));
+    }
+    for (k, t) in challenges.iter().enumerate() {
+        let Some(plants) = t.get("plants").and_then(|v| v.as_array()) else {
+            continue;
+        };
+        if let Some((i, j)) = duplicate(plants, |a, b| a == b) {
+            return Err(format!(
+                "`challenges[{k}].plants` lists {} twice (entries {i} and {j})",
+                plants[i - 1]
+            ));
+        }
     }
     let agents: Vec<Option<String>> = m
         .agents
