@@ -59,7 +59,8 @@ fn check(m: &Matrix, cell: &Cell, out: &Path, plant_text: &str) -> Result<(), St
     {
         return Err("its training configuration changed since it was computed".into());
     }
-    check_files(m, &dir, cell.onnx.is_some(), &done)
+    // The conditions today's matrix evaluates this very cell under.
+    check_files(m, &dir, &cell.plant, Some(conditions::is_quantum(cell)), &done)
 }
 
 /// Checks the files of the finished cell `key` of matrix `m` in `out` (its
@@ -77,10 +78,21 @@ pub fn check_cell_files(m: &Matrix, out: &Path, key: &str, onnx: bool) -> Result
             done.cell
         ));
     }
-    check_files(m, &dir, onnx, &done)
+    // An ONNX model is never a VQC of the matrix; another agent is what its
+    // config.json says it was trained as.
+    check_files(m, &dir, &done.plant, onnx.then_some(false), &done)
 }
 
-fn check_files(m: &Matrix, dir: &Path, onnx: bool, done: &Done) -> Result<(), String> {
+/// `plant`: the cell's plant (name); `quantum`: whether its policy is a VQC
+/// of this matrix (evaluated under the hardware levels), `None`: as its
+/// `config.json` says.
+fn check_files(
+    m: &Matrix,
+    dir: &Path,
+    plant: &str,
+    quantum: Option<bool>,
+    done: &Done,
+) -> Result<(), String> {
     // First (and also for an older done.json that recorded no files): the
     // files the summary and the report read must be there and parse, whole;
     // a parse error names the file and line, the most useful message.
@@ -106,8 +118,8 @@ fn check_files(m: &Matrix, dir: &Path, onnx: bool, done: &Done) -> Result<(), St
     }
     // The rows the matrix evaluates this cell under, from the same conditions
     // the cell was computed with (so every axis is checked).
-    let quantum = !onnx && cfg.train.agent == crate::train::AgentKind::Quantum;
-    let want = conditions::row_keys(m, &conditions::conditions(m, &done.plant, quantum));
+    let quantum = quantum.unwrap_or(cfg.train.agent == crate::train::AgentKind::Quantum);
+    let want = conditions::row_keys(m, &conditions::conditions(m, plant, quantum));
     let eval_path = dir.join(results::EVAL);
     let evals: Vec<EvalRow> = results::read_csv(&eval_path).map_err(e)?;
     check_eval_rows(&eval_path, &evals, &want)?;
