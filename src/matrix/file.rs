@@ -263,6 +263,7 @@ impl Matrix {
         let bad = |msg: String| anyhow::anyhow!("{source}: {msg}");
         // `results/<name>/` is the default `--out`.
         crate::names::check_field(&m.name, "`matrix.name`", source)?;
+        super::axes::check_distinct(m, &f.sweeps, &f.challenges, &f.agents).map_err(bad)?;
         if m.plants.is_empty() {
             return Err(bad(
                 "`matrix.plants` is empty: list at least one plant".into()
@@ -332,20 +333,9 @@ impl Matrix {
         }
         let mut specs = Vec::new();
         for p in &m.plants {
-            let s = spec::resolve(p).map_err(|e| bad(format!("plant `{p}`: {e:#}")))?;
-            // Cells are keyed by the plant's name: two files of one name would share folders.
-            if let Some(twin) = specs
-                .iter()
-                .position(|t: &spec::PlantSpec| t.name() == s.name())
-            {
-                return Err(bad(format!(
-                    "`matrix.plants`: `{}` and `{p}` are both plants named `{}`; their cells would share folders (rename one in its `[plant] name`)",
-                    m.plants[twin],
-                    s.name()
-                )));
-            }
-            specs.push(s);
+            specs.push(spec::resolve(p).map_err(|e| bad(format!("plant `{p}`: {e:#}")))?);
         }
+        super::axes::check_distinct_plants(&m.plants, &specs).map_err(bad)?;
         let agents = super::cells::resolve_agents(m, &f.agents, source)?;
         // An ONNX model that does not fit a plant is refused now, not cell by cell.
         for (name, a) in &agents.onnx {

@@ -11,9 +11,12 @@ use crate::results;
 /// Combines shard directories into `out`: checks they ran the same matrix,
 /// copies their cells (identical cells may appear in several), and rebuilds
 /// `summary.csv`, holding the lock on `out` ([`super::lock_out`]) meanwhile.
-/// Every cell is verified first (files present, parsing, matching `done.json`
-/// and today's plant file): a damaged cell is an error naming it. Returns the matrix, the number of cells copied and whether
-/// the matrix is now complete.
+/// Every cell is verified first (files present, parsing, one row per
+/// evaluation condition of the matrix, matching `done.json`, today's build
+/// and plant file): a damaged cell in a shard is an error naming it, one
+/// already in `out` is replaced. `out` must not hold another matrix's results
+/// ([`store::check_same_matrix`]). Returns the matrix, the number of cells
+/// copied and whether the matrix is now complete.
 pub fn merge(dirs: &[PathBuf], out: &Path) -> anyhow::Result<(Matrix, usize, bool)> {
     if dirs.is_empty() {
         anyhow::bail!("merge needs at least one shard directory");
@@ -36,7 +39,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> anyhow::Result<(Matrix, usize, boo
                 matrix = Some((m, src, d.clone()));
             }
             Some((m0, _, d0)) => {
-                if &m != m0 {
+                if !store::same_matrix(&m, m0) {
                     anyhow::bail!(
                         "{} and {} ran different matrices; only shards of one matrix can be merged",
                         d0.display(),
@@ -47,10 +50,12 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> anyhow::Result<(Matrix, usize, boo
         }
     }
     let (m, src, _) = matrix.expect("at least one");
+    store::check_out_is_dir(out)?;
     crate::io::ensure_writable_dir(out)?;
     let _lock = super::lock::lock_out(out, "merge")?;
+    store::check_same_matrix(&m, out)?;
     let out_matrix = out.join(results::MATRIX_JSON);
-    if out_matrix.exists() && Matrix::read_json(&out_matrix)? != m {
+    if out_matrix.exists() && !store::same_matrix(&Matrix::read_json(&out_matrix)?, &m) {
         return Err(StoreError::DifferentMatrix {
             dir: out.to_path_buf(),
         }
@@ -58,7 +63,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> anyhow::Result<(Matrix, usize, boo
     }
     m.write_json(&out_matrix)?;
     write_text(&out.join("matrix.toml"), &src)?;
-    std::fs::create_dir_all(out.join("cells"))?;
+    store::create_cells_dir(out)?;
     let mut copied = 0;
     let plants = super::verify::plant_texts(&m)?;
     for c in m.cells()? {
@@ -77,13 +82,23 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> anyhow::Result<(Matrix, usize, boo
                 );
             }
             let target = cell_dir(out, &c.key);
+            let same_dir = d.canonicalize().ok() == out.canonicalize().ok();
+            // A damaged cell already in `out` (a merge into an earlier
+            // result) is replaced by the shard's verified copy, never kept.
+            if cell_complete(out, &c.key)
+                && !same_dir
+                && super::verify::damage(&m, &c, out, plant_text).is_some()
+            {
+                std::fs::remove_dir_all(&target)
+                    .map_err(|e| anyhow::anyhow!("cannot remove {}: {e}", target.display()))?;
+            }
             if cell_complete(out, &c.key) {
                 let read = |p: &std::path::Path| {
                     crate::io::read_capped(p, "result file", crate::io::MAX_RESULT_BYTES)
                 };
                 let a = read(&cell_dir(d, &c.key).join(results::EVAL))?;
                 let b = read(&target.join(results::EVAL))?;
-                if a != b && d.canonicalize().ok() != out.canonicalize().ok() {
+                if a != b && !same_dir {
                     anyhow::bail!(
                         "cell {} differs between shards ({}): results are not reproducible",
                         c.key,
@@ -95,7 +110,8 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> anyhow::Result<(Matrix, usize, boo
             let tmp = store::partial_dir(out, &c.key);
             let _ = std::fs::remove_dir_all(&tmp);
             store::copy_dir(&cell_dir(d, &c.key), &tmp)?;
-            std::fs::rename(&tmp, &target)?;
+            std::fs::rename(&tmp, &target)
+                .map_err(|e| anyhow::anyhow!("cannot finish cell {}: {e}", target.display()))?;
             copied += 1;
         }
     }

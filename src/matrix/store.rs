@@ -54,6 +54,24 @@ pub enum StoreError {
         /// `key: error` per failed cell.
         errors: Vec<String>,
     },
+    /// `out` has no `matrix.json` but holds a file or folder a matrix run
+    /// writes (`summary.csv`, `cells/`, `report/`…): someone else's, never overwritten.
+    #[error(
+        "{} holds {file} but no matrix.json: it is not a matrix result, and a matrix run would overwrite it; choose another output directory (nothing was changed)",
+        .dir.display()
+    )]
+    ForeignFiles {
+        /// The output directory.
+        dir: PathBuf,
+        /// The first such entry.
+        file: String,
+    },
+    /// `out` exists and is not a directory.
+    #[error("{} is not a directory; choose an output directory (nothing was changed)", .dir.display())]
+    NotADirectory {
+        /// The output path.
+        dir: PathBuf,
+    },
     /// Another run or merge holds the lock on `out`.
     #[error(
         "{} is in use by {holder}; wait for it to finish or choose another output directory (nothing was changed)",
@@ -86,9 +104,11 @@ pub fn cell_complete(out: &Path, key: &str) -> bool {
 pub(super) fn fresh_partial(out: &Path, key: &str) -> anyhow::Result<PathBuf> {
     let partial = partial_dir(out, key);
     if partial.exists() {
-        std::fs::remove_dir_all(&partial)?;
+        std::fs::remove_dir_all(&partial)
+            .with_context(|| format!("cannot remove {}", partial.display()))?;
     }
-    std::fs::create_dir_all(&partial)?;
+    std::fs::create_dir_all(&partial)
+        .with_context(|| format!("cannot create {}", partial.display()))?;
     Ok(partial)
 }
 
@@ -96,14 +116,18 @@ pub(super) fn fresh_partial(out: &Path, key: &str) -> anyhow::Result<PathBuf> {
 pub(super) fn finish_cell(out: &Path, key: &str, partial: &Path) -> anyhow::Result<()> {
     let final_dir = cell_dir(out, key);
     if final_dir.exists() {
-        std::fs::remove_dir_all(&final_dir)?;
+        std::fs::remove_dir_all(&final_dir)
+            .with_context(|| format!("cannot replace {}", final_dir.display()))?;
     }
     std::fs::rename(partial, &final_dir).with_context(|| format!("cannot finish cell {key}"))
 }
 
 /// Removes the partial directories of cells killed mid-run: they are never trusted.
 pub(super) fn clear_partials(out: &Path) -> anyhow::Result<()> {
-    for e in std::fs::read_dir(out.join("cells"))?.flatten() {
+    let cells = out.join("cells");
+    let entries =
+        std::fs::read_dir(&cells).with_context(|| format!("cannot list {}", cells.display()))?;
+    for e in entries.flatten() {
         let n = e.file_name().to_string_lossy().into_owned();
         if n.starts_with('.') && n.ends_with(".partial") {
             let _ = std::fs::remove_dir_all(e.path());
@@ -204,21 +228,88 @@ pub(super) fn write_cell_results(
     crate::io::write_json(&dir.join(results::DONE), &done)
 }
 
-/// Fails if `out/matrix.json` holds a different matrix whose cells are there
-/// too. A different matrix may only replace one that left no finished cells
-/// (e.g. a committed summary without its cells): results are never mixed.
+/// Whether `a` and `b` are the same matrix: equal but for where things were
+/// found, not what they are — each agent layer's source names the matrix
+/// file as it was spelt on the command line (`m.toml`, `./m.toml`, an
+/// absolute path), and an ONNX agent's model is identified by its hash, not by
+/// the folder it sits in. Resuming or merging a run started from another
+/// directory, or on another machine, is the same study.
+pub(super) fn same_matrix(a: &Matrix, b: &Matrix) -> bool {
+    let unsourced = |m: &Matrix| {
+        let mut m = m.clone();
+        for layers in m.agent_layers.values_mut() {
+            for l in layers {
+                l.source.clear();
+            }
+        }
+        for o in m.onnx_agents.values_mut() {
+            o.path = PathBuf::new();
+        }
+        m
+    };
+    a == b || unsourced(a) == unsourced(b)
+}
+
+/// The entries of an output directory a matrix run or merge writes (beside
+/// `matrix.json` and the lock): a folder without `matrix.json` that holds one
+/// of them is not ours to overwrite.
+const RESULT_ENTRIES: [&str; 5] = [
+    results::SUMMARY,
+    "matrix.toml",
+    "cells",
+    "report",
+    results::FAILED,
+];
+
+/// Fails if `out` exists and is not a directory: before anything is created
+/// in it (a lock file, a probe), so the error says what is wrong.
+pub(super) fn check_out_is_dir(out: &Path) -> anyhow::Result<()> {
+    match std::fs::metadata(out) {
+        Ok(md) if !md.is_dir() => Err(StoreError::NotADirectory {
+            dir: out.to_path_buf(),
+        }
+        .into()),
+        _ => Ok(()),
+    }
+}
+
+/// Fails unless `out` may receive matrix `m`'s results: it holds no results
+/// of another matrix (a different `matrix.json` with finished cells or a
+/// `summary.csv` with rows), and, without a `matrix.json`, none of the files
+/// a run writes (someone else's `summary.csv` or `report/`). A different
+/// matrix may replace only a `matrix.json` that left no results beside it:
+/// results are never mixed, overwritten or deleted.
 pub(super) fn check_same_matrix(m: &Matrix, out: &Path) -> anyhow::Result<()> {
     let path = out.join(results::MATRIX_JSON);
     if !path.exists() {
+        if let Some(file) = RESULT_ENTRIES
+            .iter()
+            .find(|e| out.join(e).symlink_metadata().is_ok())
+        {
+            // An empty `cells/` is what a run killed at once leaves behind.
+            let empty_cells = *file == "cells"
+                && std::fs::read_dir(out.join(file)).is_ok_and(|mut d| d.next().is_none());
+            if !empty_cells {
+                return Err(StoreError::ForeignFiles {
+                    dir: out.to_path_buf(),
+                    file: (*file).to_string(),
+                }
+                .into());
+            }
+        }
         return Ok(());
     }
     // An unreadable or older matrix.json (one that cannot name its cells) is
     // still protected: any finished cell in the folder counts.
     let old = Matrix::read_json(&path).ok();
+    if old.as_ref().is_some_and(|old| same_matrix(old, m)) {
+        return Ok(());
+    }
     let has_cells = std::fs::read_dir(out.join("cells"))
         .map(|d| d.flatten().any(|e| e.path().join(results::DONE).exists()))
         .unwrap_or(false);
-    if old.as_ref() != Some(m) && has_cells {
+    let has_summary = summary_has_rows(&out.join(results::SUMMARY));
+    if has_cells || has_summary {
         return Err(StoreError::DifferentMatrix {
             dir: out.to_path_buf(),
         }
@@ -227,15 +318,46 @@ pub(super) fn check_same_matrix(m: &Matrix, out: &Path) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Whether the file at `path` is a `summary.csv` with at least one row (only
+/// its beginning is read; anything there that is not a regular file counts as
+/// results, so a FIFO never blocks and is never replaced).
+fn summary_has_rows(path: &Path) -> bool {
+    use std::io::Read as _;
+    match std::fs::metadata(path) {
+        Err(_) => false,
+        Ok(md) if !md.is_file() => true,
+        Ok(_) => {
+            let mut head = Vec::new();
+            let read = std::fs::File::open(path)
+                .and_then(|f| f.take(64 * 1024).read_to_end(&mut head))
+                .is_ok();
+            !read
+                || String::from_utf8_lossy(&head)
+                    .lines()
+                    .skip(1)
+                    .any(|l| !l.trim().is_empty())
+        }
+    }
+}
+
+/// Creates `out/cells` (naming it when something else is in the way).
+pub(super) fn create_cells_dir(out: &Path) -> anyhow::Result<()> {
+    let cells = out.join("cells");
+    std::fs::create_dir_all(&cells).with_context(|| format!("cannot create {}", cells.display()))
+}
+
 /// Copies a directory tree (a finished cell) file by file.
 pub(super) fn copy_dir(from: &Path, to: &Path) -> anyhow::Result<()> {
-    std::fs::create_dir_all(to)?;
-    for e in std::fs::read_dir(from)?.flatten() {
+    std::fs::create_dir_all(to).with_context(|| format!("cannot create {}", to.display()))?;
+    let entries =
+        std::fs::read_dir(from).with_context(|| format!("cannot list {}", from.display()))?;
+    for e in entries.flatten() {
         let p = e.path();
         if p.is_dir() {
             copy_dir(&p, &to.join(e.file_name()))?;
         } else {
-            std::fs::copy(&p, to.join(e.file_name()))?;
+            std::fs::copy(&p, to.join(e.file_name()))
+                .with_context(|| format!("cannot copy {} to {}", p.display(), to.display()))?;
         }
     }
     Ok(())
