@@ -217,6 +217,9 @@ pub struct Env {
     episode_spec: Option<Arc<PlantSpec>>,
     /// Episodes started on this environment (perturbation schedules follow it).
     episodes: u64,
+    /// Largest observation magnitude a consumer can carry (see
+    /// [`Env::set_observation_limit`]); `None`: no check.
+    obs_limit: Option<f64>,
 }
 
 pub(crate) type Backends = (Box<dyn Dynamics>, Option<rapier::RapierPlant>);
@@ -311,6 +314,7 @@ impl Env {
             strength,
             episode_spec,
             episodes: 0,
+            obs_limit: None,
             spec,
         })
     }
@@ -355,6 +359,21 @@ impl Env {
         }
         self.horizon = horizon;
         Ok(())
+    }
+    /// Ends an episode as diverged (terminated, `diverged`, reward 0, the
+    /// last delivered observation kept) when a step's observation is NaN or
+    /// larger in magnitude than `limit`, as a non-finite state does. A
+    /// consumer that carries observations in a narrower type than f64 (the
+    /// Python package's float32 arrays) sets its largest finite value here,
+    /// so a reading it would turn into ±∞ is reported as the divergence it
+    /// is instead of being delivered as a number.
+    pub fn set_observation_limit(&mut self, limit: f64) {
+        self.obs_limit = Some(limit);
+    }
+    /// Whether `y` is past the limit set by [`Env::set_observation_limit`].
+    pub fn beyond_observation_limit(&self, y: &[f64]) -> bool {
+        self.obs_limit
+            .is_some_and(|limit| y.iter().any(|v| v.is_nan() || v.abs() > limit))
     }
     /// `[low, high]` of every delivered observation dimension: the plant's
     /// bounds on the noise-free reading, widened to ±∞ on each dimension that a

@@ -185,6 +185,18 @@ impl Env {
         for s in &mut self.sensors {
             s.apply(&mut self.reading, &ctx);
         }
+        if self.beyond_observation_limit(&self.reading) {
+            // A reading the consumer cannot carry: the episode diverged, as
+            // above, and the last deliverable observation stays.
+            self.status = Status::Done;
+            return Outcome {
+                reward: 0.0,
+                terminated: true,
+                truncated,
+                diverged: true,
+                violated,
+            };
+        }
         self.obs.copy_from_slice(&self.reading);
         if terminated || truncated {
             self.status = Status::Done;
