@@ -15,12 +15,13 @@ import gymnasium
 
 from . import _native
 from ._native import __version__, builtin_plants, episode_seed, plant_info
-from .env import CpsbenchEnv, make
+from .env import CpsbenchEnv, InvalidAction, make
 from .vector import CpsbenchVectorEnv, make_vec
 
 __all__ = [
     "CpsbenchEnv",
     "CpsbenchVectorEnv",
+    "InvalidAction",
     "__version__",
     "builtin_plants",
     "episode_seed",

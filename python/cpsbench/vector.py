@@ -12,7 +12,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from . import _native, _options
-from .env import action_space, check_seed, metadata, observation_space
+from .env import InvalidAction, action_space, check_seed, metadata, observation_space
 
 
 class CpsbenchVectorEnv(VectorEnv):
@@ -30,8 +30,14 @@ class CpsbenchVectorEnv(VectorEnv):
     (a list gives one seed per sub-env), so its episodes are those of
     ``cpsbench rollout --seed s+i``; ``reset()`` continues each run.
 
-    ``infos`` has ``state`` (true states, ``[num_envs, state_dim]`` float64) and
-    ``applied_action`` (after actuator faults), each with its ``_key`` mask.
+    ``infos`` has ``state`` (true states, ``[num_envs, state_dim]`` float64),
+    ``applied_action`` (after actuator faults) and ``diverged`` (the state became
+    non-finite or an observation left float32's range: that sub-env's episode
+    terminated, and its observation is the last one that could be delivered),
+    each with its ``_key`` mask.
+
+    Thread-safe: calls from several threads take turns (each call's results are
+    its own); stepping runs with the GIL released.
 
     Options are those of :class:`cpsbench.CpsbenchEnv` (``backend``, ``horizon``,
     noise and faults); ``record`` is not available on a vector env.
@@ -54,8 +60,10 @@ class CpsbenchVectorEnv(VectorEnv):
             raise ValueError(f"render_mode: cpsbench envs do not render ({render_mode!r})")
         if "record" in noise:
             raise TypeError("record: recordings are per env; use cpsbench.make(..., record=PATH)")
-        num_envs = _options.whole("num_envs", num_envs, 1)
-        threads = _options.whole("threads", (os.cpu_count() or 1) if threads is None else threads, 1)
+        num_envs = _options.whole("num_envs", num_envs, 1, _native.MAX_NUM_ENVS)
+        threads = min(os.cpu_count() or 1, _native.MAX_THREADS) if threads is None else threads
+        threads = _options.whole("threads", threads, 1, _native.MAX_THREADS)
+        backend = _options.backend(backend)
         plant = str(plant)
         self.plant_info = _native.plant_info(plant)
         self._native = _native.NativeVecEnv(
@@ -89,17 +97,27 @@ class CpsbenchVectorEnv(VectorEnv):
         changes the speed only, never a result."""
         return self._native.shared_worlds()
 
-    def _infos(self) -> dict[str, Any]:
+    def _result(self, native: tuple) -> tuple:
+        """``(obs, rewards, terminations, truncations, infos)`` from one native call."""
+        obs, rewards, terminated, truncated, diverged, states, applied = native
         mask = np.ones(self.num_envs, dtype=np.bool_)
-        return {
-            "state": self._native.states(),
+        infos = {
+            "state": states,
             "_state": mask,
-            "applied_action": self._native.applied_actions(),
+            "applied_action": applied,
             "_applied_action": mask.copy(),
+            "diverged": diverged,
+            "_diverged": mask.copy(),
         }
+        return obs, rewards, terminated, truncated, infos
+
+    def _check_open(self) -> None:
+        if self.closed:
+            raise RuntimeError("this vector env is closed; create a new one to run more episodes")
 
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
         """Resets every sub-env; see the class docs for the seeding rule."""
+        self._check_open()
         if options:
             raise ValueError("options: the vector env's reset takes no options")
         if isinstance(seed, (list, tuple, np.ndarray)):
@@ -119,36 +137,42 @@ class CpsbenchVectorEnv(VectorEnv):
             seeds = [int(x) for x in self.np_random.integers(0, 2**63, size=self.num_envs)]
         else:
             seeds = None
-        obs = self._native.reset(seeds)
+        obs, *_, infos = self._result(self._native.reset(seeds))
         self._seeded = True
-        return obs, self._infos()
+        return obs, infos
 
     def step(self, actions):
-        """Steps every sub-env; returns ``(obs, rewards, terminations, truncations, infos)``."""
+        """Steps every sub-env; returns ``(obs, rewards, terminations, truncations, infos)``.
+
+        A bad action raises :class:`cpsbench.env.InvalidAction` (a ``ValueError``)
+        and moves no sub-env.
+        """
+        self._check_open()
         if isinstance(self.single_action_space, spaces.Box):
             dims = self.single_action_space.shape[0]
             try:
                 c = np.asarray(actions, dtype=np.float64)
-            except (TypeError, ValueError):
-                raise ValueError(f"actions: expected floats of shape ({self.num_envs}, {dims})") from None
+            except (TypeError, ValueError, OverflowError):
+                raise InvalidAction(f"actions: expected floats of shape ({self.num_envs}, {dims})") from None
             if c.shape == (self.num_envs,) and dims == 1:
                 c = c.reshape(self.num_envs, 1)
             if c.shape != (self.num_envs, dims):
-                raise ValueError(f"actions: expected shape ({self.num_envs}, {dims}), got {c.shape}")
+                raise InvalidAction(f"actions: expected shape ({self.num_envs}, {dims}), got {c.shape}")
             if np.isnan(c).any():
-                raise ValueError("actions: NaN in the commands")
-            obs, rewards, terminated, truncated = self._native.step_continuous(np.ascontiguousarray(c))
-            return obs, rewards, terminated, truncated, self._infos()
+                raise InvalidAction(f"actions: NaN in the commands: {actions!r}")
+            return self._result(self._native.step_continuous(np.ascontiguousarray(c)))
         a = np.asarray(actions)
         if a.dtype.kind not in "iu":
-            raise ValueError(f"actions: expected integers, got dtype {a.dtype}")
+            raise InvalidAction(f"actions: expected integers, got dtype {a.dtype}")
         a = a.reshape(-1) if a.shape == (self.num_envs, 1) else a
         if a.shape != (self.num_envs,):
-            raise ValueError(f"actions: expected shape ({self.num_envs},), got {a.shape}")
-        if a.dtype.kind == "u" and a.size and a.max() > np.iinfo(np.int64).max:
-            raise ValueError("actions: value out of range")
-        obs, rewards, terminated, truncated = self._native.step(np.ascontiguousarray(a, dtype=np.int64))
-        return obs, rewards, terminated, truncated, self._infos()
+            raise InvalidAction(f"actions: expected shape ({self.num_envs},), got {a.shape}")
+        n = self.single_action_space.n
+        bad = np.flatnonzero((a < 0) | (a >= n))
+        if bad.size:
+            i = int(bad[0])
+            raise InvalidAction(f"actions[{i}] = {a[i]} is out of range: this plant has {n} actions")
+        return self._result(self._native.step(np.ascontiguousarray(a, dtype=np.int64)))
 
     def close_extras(self, **kwargs: Any) -> None:
         """Nothing to release beyond the Rust object."""

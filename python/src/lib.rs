@@ -8,6 +8,7 @@
 //! is the same computation as a `cpsbench rollout` episode.
 
 mod env;
+mod guard;
 mod vector;
 
 use std::sync::Arc;
@@ -24,10 +25,24 @@ use cpsbench::plant::{Backend, Env, PlantSpec, spec};
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
-/// Any library error as a Python `ValueError`, with its whole cause chain.
+/// Any library error as a Python `ValueError`, with its whole cause chain, in
+/// the Python API's words (see [`guard::user_words`]).
 pub(crate) fn value_error(e: impl Into<anyhow::Error>) -> PyErr {
-    PyValueError::new_err(format!("{:#}", e.into()))
+    PyValueError::new_err(guard::user_words(&format!("{:#}", e.into())))
 }
+
+/// Largest number of sub-envs of a vector env. Each owns a physics world of
+/// some kilobytes to a few hundred (a plant with contacts); past this a
+/// request is a typo, and building it would exhaust memory and abort the
+/// process rather than raise.
+pub const MAX_NUM_ENVS: usize = 1 << 16;
+
+/// Largest number of worker threads of a vector env (an OS thread each).
+pub const MAX_THREADS: usize = 1024;
+
+/// The largest magnitude a float32 holds: observations are delivered as
+/// float32 arrays, and the rapier backend holds its state in float32.
+pub const F32_MAX: f64 = f32::MAX as f64;
 
 /// Parses a backend name as the CLI does (`rapier`, `reference`).
 pub(crate) fn backend(name: &str) -> PyResult<Backend> {
@@ -39,9 +54,46 @@ pub(crate) fn backend(name: &str) -> PyResult<Backend> {
 }
 
 /// Noise settings from the JSON object the Python side builds from keyword
-/// options; unknown keys and bad values are errors naming the option.
+/// options (`cpsbench/_options.py`, which has checked every value by name).
+///
+/// Read from a JSON value rather than text, so no error quotes a line and
+/// column of JSON the user never wrote, and each fault, disturbance and
+/// perturbation table on its own, so an error names it (`faults[1]: …`).
 pub(crate) fn noise(json: &str) -> PyResult<NoiseConfig> {
-    serde_json::from_str(json).map_err(|e| PyValueError::new_err(format!("noise options: {e}")))
+    use serde::de::DeserializeOwned;
+    use serde_json::Value;
+    fn table<T: DeserializeOwned>(option: &str, items: Option<Value>) -> PyResult<Vec<T>> {
+        let items = match items {
+            None => return Ok(Vec::new()),
+            Some(Value::Array(items)) => items,
+            Some(v) => vec![v],
+        };
+        items
+            .into_iter()
+            .enumerate()
+            .map(|(i, t)| {
+                serde_json::from_value(t)
+                    .map_err(|e| PyValueError::new_err(format!("{option}[{i}]: {e}")))
+            })
+            .collect()
+    }
+    let bad = |e: serde_json::Error| PyValueError::new_err(format!("noise options: {e}"));
+    let mut v: Value = serde_json::from_str(json).map_err(bad)?;
+    let Some(obj) = v.as_object_mut() else {
+        return Err(PyValueError::new_err(
+            "noise options: expected a JSON object",
+        ));
+    };
+    let (faults, disturbances, perturbations) = (
+        obj.remove("faults"),
+        obj.remove("disturbances"),
+        obj.remove("perturbations"),
+    );
+    let mut noise: NoiseConfig = serde_json::from_value(v).map_err(bad)?;
+    noise.faults = table("faults", faults)?;
+    noise.disturbances = table("disturbances", disturbances)?;
+    noise.perturbations = table("perturbations", perturbations)?;
+    Ok(noise)
 }
 
 /// Builds one env: plant name or path, backend, noise, optional horizon.
@@ -58,6 +110,9 @@ pub(crate) fn open_env(
         )));
     }
     let mut env = Env::new(spec.clone(), backend, noise).map_err(value_error)?;
+    // Python sees observations as float32: one that float32 turns into ±∞
+    // ends the episode as diverged, as a non-finite state does.
+    env.set_observation_limit(F32_MAX);
     if let Some(h) = horizon {
         env.set_horizon(h)
             .map_err(|e| PyValueError::new_err(format!("horizon: {e}")))?;
@@ -72,13 +127,19 @@ pub(crate) fn resolve(plant: &str) -> PyResult<Arc<PlantSpec>> {
 
 /// Names of the plants built into the package.
 #[pyfunction]
-fn builtin_plants() -> Vec<String> {
-    spec::builtin().iter().map(|(n, _)| n.to_string()).collect()
+fn builtin_plants() -> PyResult<Vec<String>> {
+    guard::guarded("builtin_plants", || {
+        Ok(spec::builtin().iter().map(|(n, _)| n.to_string()).collect())
+    })
 }
 
 /// Everything a Gymnasium wrapper needs to know about a plant, as a dict.
 #[pyfunction]
 fn plant_info<'py>(py: Python<'py>, plant: &str) -> PyResult<Bound<'py, PyDict>> {
+    guard::guarded("plant_info", || plant_dict(py, plant))
+}
+
+fn plant_dict<'py>(py: Python<'py>, plant: &str) -> PyResult<Bound<'py, PyDict>> {
     let spec = resolve(plant)?;
     let m = spec.model();
     let d = PyDict::new(py);
@@ -117,14 +178,23 @@ fn plant_info<'py>(py: Python<'py>, plant: &str) -> PyResult<Bound<'py, PyDict>>
 
 /// The seed of episode `episode` of a run seeded with `seed`, as `cpsbench rollout` uses it.
 #[pyfunction]
-fn episode_seed(seed: u64, episode: u64) -> u64 {
-    cpsbench::episode::episode_seed(seed, episode)
+fn episode_seed(seed: u64, episode: u64) -> PyResult<u64> {
+    guard::guarded("episode_seed", || {
+        Ok(cpsbench::episode::episode_seed(seed, episode))
+    })
 }
 
 /// The extension module.
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    // The limits of every option sized by a number, so the Python side can
+    // refuse a value by name before it reaches a Rust integer.
+    m.add("MAX_HORIZON", spec::MAX_HORIZON)?;
+    m.add("MAX_SENSOR_DELAY", cpsbench::noise::MAX_SENSOR_DELAY)?;
+    m.add("MAX_NUM_ENVS", MAX_NUM_ENVS)?;
+    m.add("MAX_THREADS", MAX_THREADS)?;
+    m.add("F32_MAX", F32_MAX)?;
     m.add_function(wrap_pyfunction!(builtin_plants, m)?)?;
     m.add_function(wrap_pyfunction!(plant_info, m)?)?;
     m.add_function(wrap_pyfunction!(episode_seed, m)?)?;

@@ -1,21 +1,30 @@
 //! `NativeVecEnv`: many envs of one plant, stepped in Rust with the GIL released.
 
-use std::sync::{Mutex, MutexGuard};
+use std::sync::Mutex;
 
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
-use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::exceptions::{PyMemoryError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 
 use cpsbench::vector::{VecEnv, VecEnvError};
 
+use crate::guard::{guarded, lock_detached};
+
 /// A batch of envs (see `cpsbench.CpsbenchVectorEnv` for the Gymnasium API on top).
-#[pyclass(module = "cpsbench._native")]
+///
+/// Usable from any Python thread. A step runs with the GIL released, so two
+/// threads can be inside calls on one vector env at once; they take turns on
+/// the mutex, and every wait for it happens with the GIL released (inside
+/// `Python::detach`): the holder never needs the GIL to finish, so no thread
+/// can block it. A call returns everything it produced (observations, rewards,
+/// flags, states) from one turn, so another thread's step never mixes in.
+#[pyclass(module = "cpsbench._native", frozen)]
 pub struct NativeVecEnv {
-    /// A mutex makes the class `Sync` (the envs are only `Send`); Python
-    /// serialises calls to one object anyway, so it is never contended.
     inner: Mutex<VecEnv>,
 }
+
+const WHAT: &str = "this vector env";
 
 fn vec_error(e: VecEnvError) -> PyErr {
     match e {
@@ -29,23 +38,110 @@ fn matrix<'py, T: numpy::Element>(
     py: Python<'py>,
     rows: usize,
     data: Vec<T>,
-) -> Bound<'py, PyArray2<T>> {
+) -> PyResult<Bound<'py, PyArray2<T>>> {
     let cols = data.len().checked_div(rows).unwrap_or(0);
     Array2::from_shape_vec((rows, cols), data)
-        .expect("rows × cols equals the buffer length")
-        .into_pyarray(py)
+        .map(|a| a.into_pyarray(py))
+        .map_err(|e| PyRuntimeError::new_err(format!("internal error: {e}")))
 }
 
-impl NativeVecEnv {
-    fn lock(&self) -> MutexGuard<'_, VecEnv> {
-        // A panic inside a step is not recoverable state; the envs are still whole.
-        self.inner.lock().unwrap_or_else(|p| p.into_inner())
+/// Everything one reset or step produced, copied out under the lock.
+struct Batch {
+    rows: usize,
+    obs: Vec<f32>,
+    rewards: Vec<f64>,
+    terminated: Vec<bool>,
+    truncated: Vec<bool>,
+    diverged: Vec<bool>,
+    states: Vec<f64>,
+    applied: Vec<i64>,
+}
+
+/// What `step` returns to Python: `(obs, rewards, terminated, truncated,
+/// diverged, states, applied_actions)`.
+type StepResult<'py> = (
+    Bound<'py, PyArray2<f32>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<bool>>,
+    Bound<'py, PyArray1<bool>>,
+    Bound<'py, PyArray1<bool>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray1<i64>>,
+);
+
+impl Batch {
+    /// Copies out the last call's outputs. An observation float32 cannot carry
+    /// can only be a first one (a step past the limit ends as diverged and
+    /// keeps its last deliverable observation): that sub-env diverged at its
+    /// reset, and no number can stand for it.
+    fn of(v: &VecEnv) -> PyResult<Self> {
+        let k = v.obs_dim();
+        if let Some((j, x)) = crate::env::beyond_f32(v.obs()) {
+            let (i, d) = (j / k.max(1), j % k.max(1));
+            return Err(crate::env::diverged_at_reset(
+                &format!("sub-env {i}"),
+                &v.env(0).spec().obs_names(),
+                d,
+                x,
+            ));
+        }
+        Ok(Batch {
+            rows: v.len(),
+            obs: v.obs().iter().map(|&y| y as f32).collect(),
+            rewards: v.rewards().to_vec(),
+            terminated: v.terminated().to_vec(),
+            truncated: v.truncated().to_vec(),
+            diverged: v.diverged().to_vec(),
+            states: v.states(),
+            applied: v.applied_actions().into_iter().map(|a| a as i64).collect(),
+        })
+    }
+
+    fn into_py(self, py: Python<'_>) -> PyResult<StepResult<'_>> {
+        Ok((
+            matrix(py, self.rows, self.obs)?,
+            self.rewards.into_pyarray(py),
+            self.terminated.into_pyarray(py),
+            self.truncated.into_pyarray(py),
+            self.diverged.into_pyarray(py),
+            matrix(py, self.rows, self.states)?,
+            self.applied.into_pyarray(py),
+        ))
     }
 }
 
-fn obs<'py>(py: Python<'py>, v: &VecEnv) -> Bound<'py, PyArray2<f32>> {
-    let y = v.obs().iter().map(|&v| v as f32).collect();
-    matrix(py, v.len(), y)
+impl NativeVecEnv {
+    /// A read of the envs, copied out under the lock. It waits for its turn
+    /// with the GIL released, like [`NativeVecEnv::run`], so reading while
+    /// another thread steps simply waits for that step.
+    fn read<T: Send>(
+        &self,
+        py: Python<'_>,
+        method: &str,
+        f: impl FnOnce(&VecEnv) -> T + Send,
+    ) -> PyResult<T> {
+        guarded(&format!("NativeVecEnv.{method}"), || {
+            py.detach(|| Ok(f(&*lock_detached(&self.inner, WHAT)?)))
+        })
+    }
+
+    /// A call that moves the envs: waits for its turn and runs with the GIL
+    /// released, then converts the outputs with the GIL held.
+    fn run<'py>(
+        &self,
+        py: Python<'py>,
+        method: &str,
+        f: impl FnOnce(&mut VecEnv) -> Result<(), VecEnvError> + Send,
+    ) -> PyResult<StepResult<'py>> {
+        guarded(&format!("NativeVecEnv.{method}"), || {
+            let batch = py.detach(|| {
+                let mut v = lock_detached(&self.inner, WHAT)?;
+                f(&mut v).map_err(vec_error)?;
+                Batch::of(&v)
+            })?;
+            batch.into_py(py)
+        })
+    }
 }
 
 #[pymethods]
@@ -61,128 +157,116 @@ impl NativeVecEnv {
         threads: usize,
         horizon: Option<usize>,
     ) -> PyResult<Self> {
-        if num_envs == 0 {
-            return Err(PyValueError::new_err("num_envs must be at least 1"));
-        }
-        // Each env owns a rapier world: refuse sizes that cannot be meant.
-        if num_envs > 1 << 20 {
-            return Err(PyValueError::new_err(format!(
-                "num_envs must be at most {}, got {num_envs}",
-                1 << 20
-            )));
-        }
-        let spec = crate::resolve(plant)?;
-        let backend = crate::backend(backend)?;
-        let noise = crate::noise(noise_json)?;
-        let envs = (0..num_envs)
-            .map(|_| crate::open_env(&spec, backend, &noise, horizon))
-            .collect::<PyResult<Vec<_>>>()?;
-        let inner = VecEnv::new(envs, threads.max(1)).map_err(vec_error)?;
-        Ok(NativeVecEnv {
-            inner: Mutex::new(inner),
+        guarded("NativeVecEnv()", || {
+            if num_envs == 0 {
+                return Err(PyValueError::new_err("num_envs must be at least 1"));
+            }
+            if num_envs > crate::MAX_NUM_ENVS {
+                return Err(PyValueError::new_err(format!(
+                    "num_envs must be at most {}, got {num_envs} (each sub-env owns a physics world)",
+                    crate::MAX_NUM_ENVS
+                )));
+            }
+            if !(1..=crate::MAX_THREADS).contains(&threads) {
+                return Err(PyValueError::new_err(format!(
+                    "threads must be between 1 and {}, got {threads}",
+                    crate::MAX_THREADS
+                )));
+            }
+            let spec = crate::resolve(plant)?;
+            let backend = crate::backend(backend)?;
+            let noise = crate::noise(noise_json)?;
+            let mut envs = Vec::new();
+            envs.try_reserve_exact(num_envs).map_err(|_| {
+                PyMemoryError::new_err(format!("num_envs: no memory for {num_envs} sub-envs"))
+            })?;
+            for _ in 0..num_envs {
+                envs.push(crate::open_env(&spec, backend, &noise, horizon)?);
+            }
+            let inner = VecEnv::new(envs, threads).map_err(vec_error)?;
+            Ok(NativeVecEnv {
+                inner: Mutex::new(inner),
+            })
         })
     }
 
+    /// Panics while holding the envs with the GIL released, for the tests of
+    /// the panic boundary (see `NativeEnv._panic_for_tests`).
+    fn _panic_for_tests<'py>(&self, py: Python<'py>) -> PyResult<StepResult<'py>> {
+        self.run(py, "_panic_for_tests", |_| panic!("a deliberate panic"))
+    }
+
     /// Worker threads stepping the sub-envs.
-    fn threads(&self) -> usize {
-        self.lock().threads()
+    fn threads(&self, py: Python<'_>) -> PyResult<usize> {
+        self.read(py, "threads", |v| v.threads())
     }
 
     /// Groups of sub-envs (one per thread) whose plants share one rapier world.
-    fn shared_worlds(&self) -> usize {
-        self.lock().shared_worlds()
+    fn shared_worlds(&self, py: Python<'_>) -> PyResult<usize> {
+        self.read(py, "shared_worlds", |v| v.shared_worlds())
     }
 
     /// `[low, high]` per observation dimension, as delivered.
-    fn observation_bounds(&self) -> Vec<[f64; 2]> {
-        self.lock().env(0).observation_bounds().to_vec()
+    fn observation_bounds(&self, py: Python<'_>) -> PyResult<Vec<[f64; 2]>> {
+        self.read(py, "observation_bounds", |v| {
+            v.env(0).observation_bounds().to_vec()
+        })
     }
 
-    /// Resets every sub-env (new seedings from `seeds`, or each continues); returns obs `[n, k]` float32.
+    /// Resets every sub-env (new seedings from `seeds`, or each continues);
+    /// returns what [`NativeVecEnv::step`] returns (rewards 0, flags false).
     #[pyo3(signature = (seeds=None))]
-    fn reset<'py>(
-        &self,
-        py: Python<'py>,
-        seeds: Option<Vec<u64>>,
-    ) -> PyResult<Bound<'py, PyArray2<f32>>> {
-        let mut inner = self.lock();
-        let v = &mut *inner;
-        py.detach(|| v.reset(seeds.as_deref()).map(|_| ()))
-            .map_err(vec_error)?;
-        Ok(obs(py, &inner))
+    fn reset<'py>(&self, py: Python<'py>, seeds: Option<Vec<u64>>) -> PyResult<StepResult<'py>> {
+        self.run(py, "reset", |v| v.reset(seeds.as_deref()).map(|_| ()))
     }
 
-    /// Steps every sub-env (autoreset `NEXT_STEP`); returns `(obs, rewards, terminated, truncated)`.
-    #[allow(clippy::type_complexity)]
+    /// Steps every sub-env (autoreset `NEXT_STEP`); returns `(obs, rewards,
+    /// terminated, truncated, diverged, states, applied_actions)`.
     fn step<'py>(
         &self,
         py: Python<'py>,
         actions: PyReadonlyArray1<'py, i64>,
-    ) -> PyResult<(
-        Bound<'py, PyArray2<f32>>,
-        Bound<'py, PyArray1<f64>>,
-        Bound<'py, PyArray1<bool>>,
-        Bound<'py, PyArray1<bool>>,
-    )> {
+    ) -> PyResult<StepResult<'py>> {
         let actions = actions.as_slice().map_err(|_| {
             PyValueError::new_err("actions must be a contiguous one-dimensional int64 array")
         })?;
-        let mut inner = self.lock();
-        let v = &mut *inner;
-        py.detach(|| v.step(actions)).map_err(vec_error)?;
-        Ok((
-            obs(py, &inner),
-            inner.rewards().to_vec().into_pyarray(py),
-            inner.terminated().to_vec().into_pyarray(py),
-            inner.truncated().to_vec().into_pyarray(py),
-        ))
+        self.run(py, "step", |v| v.step(actions))
     }
 
     /// A continuous plant's step: `commands` is `[n, dims]` float64 (clipped
     /// to the plant's box); returns what [`NativeVecEnv::step`] returns.
-    #[allow(clippy::type_complexity)]
     fn step_continuous<'py>(
         &self,
         py: Python<'py>,
         commands: numpy::PyReadonlyArray2<'py, f64>,
-    ) -> PyResult<(
-        Bound<'py, PyArray2<f32>>,
-        Bound<'py, PyArray1<f64>>,
-        Bound<'py, PyArray1<bool>>,
-        Bound<'py, PyArray1<bool>>,
-    )> {
+    ) -> PyResult<StepResult<'py>> {
         let commands = commands.as_slice().map_err(|_| {
             PyValueError::new_err("commands must be a C-contiguous two-dimensional float64 array")
         })?;
-        let mut inner = self.lock();
-        let v = &mut *inner;
-        py.detach(|| v.step_levels(commands)).map_err(vec_error)?;
-        Ok((
-            obs(py, &inner),
-            inner.rewards().to_vec().into_pyarray(py),
-            inner.terminated().to_vec().into_pyarray(py),
-            inner.truncated().to_vec().into_pyarray(py),
-        ))
+        self.run(py, "step_continuous", |v| v.step_levels(commands))
     }
 
     /// True states `[n, state_dim]`, float64.
-    fn states<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        let inner = self.lock();
-        matrix(py, inner.len(), inner.states())
+    fn states<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let (n, states) = self.read(py, "states", |v| (v.len(), v.states()))?;
+        matrix(py, n, states)
     }
 
     /// Actions applied at the last step, after actuator faults.
-    fn applied_actions<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<i64>> {
-        self.lock()
-            .applied_actions()
-            .into_iter()
-            .map(|a| a as i64)
-            .collect::<Vec<_>>()
-            .into_pyarray(py)
+    fn applied_actions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<i64>>> {
+        let applied = self.read(py, "applied_actions", |v| {
+            v.applied_actions()
+                .into_iter()
+                .map(|a| a as i64)
+                .collect::<Vec<_>>()
+        })?;
+        Ok(applied.into_pyarray(py))
     }
 
-    /// Which sub-envs diverged (non-finite state) at the last step.
-    fn diverged<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
-        self.lock().diverged().to_vec().into_pyarray(py)
+    /// Which sub-envs diverged (non-finite state, or an observation float32
+    /// cannot carry) at the last step.
+    fn diverged<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<bool>>> {
+        let diverged = self.read(py, "diverged", |v| v.diverged().to_vec())?;
+        Ok(diverged.into_pyarray(py))
     }
 }
