@@ -134,9 +134,11 @@ def _table(option: str, i: int, table: dict[Any, Any]) -> dict[str, Any]:
         if not isinstance(key, str):
             raise TypeError(f"{option}[{i}]: keys must be strings, got {key!r}")
         path = f"{option}[{i}].{key}"
-        if v is None:
-            continue  # an absent optional field, as the library's defaults have it
-        out[key] = _field(path, fields[key], v) if key in fields else _plain(path, v)
+        if key not in fields:
+            # Passed on, so the library names it: `unknown field `x``, also when its value is None.
+            out[key] = _plain(path, v)
+        elif v is not None:  # None: an absent optional field, as the library's defaults have it
+            out[key] = _field(path, fields[key], v)
     return out
 
 

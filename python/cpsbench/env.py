@@ -59,7 +59,10 @@ def continuous_command(action: Any, space: spaces.Box) -> list[float]:
     scalar on a one-actuator plant), no NaN. Values outside the box are clipped
     by the env, as Gymnasium's continuous environments clip them."""
     try:
-        a = np.asarray(action, dtype=np.float64)
+        a = np.asarray(action)
+        if a.dtype.kind not in "iufO":
+            raise TypeError  # True is not a torque, nor "1.0", nor 1+1j
+        a = a.astype(np.float64)
     except (TypeError, ValueError, OverflowError):
         raise InvalidAction(f"action must be {space.shape[0]} float(s), got {action!r}") from None
     if a.shape == () and space.shape == (1,):

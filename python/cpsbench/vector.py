@@ -151,7 +151,10 @@ class CpsbenchVectorEnv(VectorEnv):
         if isinstance(self.single_action_space, spaces.Box):
             dims = self.single_action_space.shape[0]
             try:
-                c = np.asarray(actions, dtype=np.float64)
+                c = np.asarray(actions)
+                if c.dtype.kind not in "iufO":
+                    raise TypeError  # True is not a command, nor "1.0", nor 1+1j
+                c = c.astype(np.float64)
             except (TypeError, ValueError, OverflowError):
                 raise InvalidAction(f"actions: expected floats of shape ({self.num_envs}, {dims})") from None
             if c.shape == (self.num_envs,) and dims == 1:

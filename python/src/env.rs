@@ -60,6 +60,58 @@ pub(crate) fn beyond_f32(y: &[f64]) -> Option<(usize, f64)> {
         .find(|(_, v)| v.is_nan() || v.abs() > crate::F32_MAX)
 }
 
+/// Everything about `record=` that can be checked before any episode, so a
+/// recording is never lost at `close()` after the run: a path, to a regular
+/// file, in a writable folder, whose name the atomic write's temporary file
+/// can carry (not too long, no NUL byte).
+fn check_record(path: &std::path::Path) -> Result<(), String> {
+    if path.as_os_str().is_empty() {
+        return Err("record: the path is empty; give a path to a .rrd file".into());
+    }
+    regular_target(path)?;
+    cpsbench::record::check_writable(path).map_err(|e| {
+        let msg = user_words(&format!("{e:#}"));
+        if msg.starts_with("record:") {
+            msg
+        } else {
+            format!("record: {msg}")
+        }
+    })?;
+    // The write goes to `.NAME.tmp.PID` beside the target, then is renamed
+    // (`cpsbench::io::write_atomic`): make (and remove) a file with a name
+    // at least that long.
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(std::path::Path::new("."));
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned());
+    let Some(name) = name else {
+        return Err(format!(
+            "record: {} names no file; give a path to a .rrd file",
+            path.display()
+        ));
+    };
+    let probe = dir.join(format!(".{name}.tmp.{}.check", std::process::id()));
+    std::fs::File::create(&probe)
+        .map(|_| {
+            let _ = std::fs::remove_file(&probe);
+        })
+        .map_err(|e| format!("record: cannot write {}: {e}", path.display()))
+}
+
+/// A recording goes to a regular file (new or existing). The library writes
+/// through anything else, as the command line wants for `/dev/stdout`; from
+/// Python, a FIFO without a reader would block `close()` forever.
+fn regular_target(path: &std::path::Path) -> Result<(), String> {
+    match std::fs::metadata(path) {
+        Ok(meta) if !meta.is_file() && !meta.is_dir() => Err(format!(
+            "record: {} is not a regular file (a FIFO, a device or a socket); give a path to a .rrd file",
+            path.display()
+        )),
+        _ => Ok(()),
+    }
+}
+
 /// The error of a reset whose first observation float32 cannot carry: the
 /// episode diverged before its first step, and no number can stand for it.
 pub(crate) fn diverged_at_reset(what: &str, names: &[String], i: usize, v: f64) -> PyErr {
@@ -246,9 +298,7 @@ impl NativeEnv {
         let recording = match record {
             None => None,
             Some(path) => {
-                cpsbench::record::check_writable(&path).map_err(|e| {
-                    PyValueError::new_err(format!("record: {}", user_words(&format!("{e:#}"))))
-                })?;
+                check_record(&path).map_err(PyValueError::new_err)?;
                 let recorder = Recorder::new(
                     &spec,
                     backend,
@@ -400,6 +450,9 @@ impl Inner {
         }
         let path = r.path.clone();
         self.closed = Some(format!("close() wrote its recording to {}", path.display()));
+        // Checked again: a FIFO made at the path since the env was created
+        // would block the write (and, with the GIL held, every Python thread).
+        regular_target(&path).map_err(PyRuntimeError::new_err)?;
         r.recorder
             .save(&path)
             .map(Some)

@@ -61,6 +61,7 @@ BAD_OPTIONS = [
     ({"faults": {**FAULT, "probability": np.float64("nan")}}, r"faults\[0\]\.probability: must be a finite"),
     ({"faults": {**FAULT, "obs": 3}}, r"faults\[0\]\.obs: expected a string, got 3"),
     ({"faults": {**FAULT, "valeu": 1.0}}, r"faults\[0\]: unknown field `valeu`"),
+    ({"faults": {**FAULT, "extra": None}}, r"faults\[0\]: unknown field `extra`"),
     ({"faults": {**FAULT, "extra": float("nan")}}, r"faults\[0\]\.extra: must be a finite number"),
     ({"faults": {**FAULT, "extra": 10**30}}, r"faults\[0\]\.extra: .* is too large"),
     ({"faults": {**FAULT, "extra": object()}}, r"faults\[0\]\.extra: expected a number, a string or a list"),
@@ -185,10 +186,12 @@ def test_nan_actions_are_one_error_class_for_env_and_vector_env():
         with pytest.raises(cpsbench.InvalidAction) as e2:
             envs.step(bad)
         clean(e2, "NaN")
-    with pytest.raises(cpsbench.InvalidAction):
-        env.step(10**400)
-    with pytest.raises(cpsbench.InvalidAction):
-        envs.step([10**400, 0, 0])
+    for bad in (10**400, True, "1.0", 1 + 1j, [np.bool_(True)]):
+        with pytest.raises(cpsbench.InvalidAction):
+            env.step(bad)
+    for bad in ([10**400, 0, 0], [True, False, True], ["1", "0", "0"], np.ones(3, dtype=complex)):
+        with pytest.raises(cpsbench.InvalidAction):
+            envs.step(bad)
 
 
 @pytest.mark.parametrize(
@@ -260,3 +263,33 @@ def test_allocations_sized_by_input_fail_cleanly(call, match):
     )
     assert done.returncode == 0, done.stderr[-2000:]
     assert re.search(match, done.stdout), done.stdout
+
+
+def test_record_to_something_that_is_not_a_file_is_refused(tmp_path):
+    """A FIFO used to block `close()` forever, with the GIL held."""
+    import os
+
+    fifo = tmp_path / "fifo.rrd"
+    os.mkfifo(fifo)
+    for target in (fifo, "/dev/null"):
+        with pytest.raises(ValueError) as e:
+            cpsbench.make("cartpole", record=target)
+        clean(e, r"record: .* is not a regular file")
+    # refused before any episode, not at close() after the run
+    for target, match in (
+        ("", r"record: the path is empty"),
+        (tmp_path / ("x" * 300 + ".rrd"), r"record: cannot write .*File name too long"),
+        (str(tmp_path / "nul\x00.rrd"), r"record: cannot write .*NUL"),
+        (tmp_path / "..", r"record: .* is a folder"),
+    ):
+        with pytest.raises(ValueError) as e:
+            cpsbench.make("cartpole", record=target)
+        msg = clean(e, match)
+        assert "record: record:" not in msg
+    # made after the env: close() refuses instead of blocking
+    later = tmp_path / "later.rrd"
+    env = cpsbench.make("cartpole", record=later)
+    env.reset(seed=0)
+    os.mkfifo(later)
+    with pytest.raises(RuntimeError, match="not a regular file"):
+        env.close()
