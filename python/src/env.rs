@@ -294,6 +294,7 @@ impl NativeEnv {
         let spec = crate::resolve(plant)?;
         let backend = crate::backend(backend)?;
         let noise = crate::noise(noise_json)?;
+        crate::memory::check(1, crate::memory::env_bytes(&spec, &noise), "this env")?;
         let env = crate::open_env(&spec, backend, &noise, horizon)?;
         let recording = match record {
             None => None,

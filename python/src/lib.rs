@@ -9,6 +9,7 @@
 
 mod env;
 mod guard;
+mod memory;
 mod vector;
 
 use std::sync::Arc;

@@ -176,6 +176,11 @@ impl NativeVecEnv {
             let spec = crate::resolve(plant)?;
             let backend = crate::backend(backend)?;
             let noise = crate::noise(noise_json)?;
+            crate::memory::check(
+                num_envs,
+                crate::memory::env_bytes(&spec, &noise),
+                &format!("num_envs={num_envs}"),
+            )?;
             let mut envs = Vec::new();
             envs.try_reserve_exact(num_envs).map_err(|_| {
                 PyMemoryError::new_err(format!("num_envs: no memory for {num_envs} sub-envs"))

@@ -293,3 +293,22 @@ def test_record_to_something_that_is_not_a_file_is_refused(tmp_path):
     os.mkfifo(later)
     with pytest.raises(RuntimeError, match="not a regular file"):
         env.close()
+
+
+def test_envs_that_would_not_fit_in_memory_are_a_memory_error(tmp_path):
+    """A plant file with a 10⁷-step horizon lets each env hold a 10⁷-step delay
+    line (~1 GB); 10⁴ of them would abort the process, not raise."""
+    from conftest import REPO
+
+    src = (REPO / "envs" / "cartpole.toml").read_text()
+    path = tmp_path / "long.toml"
+    path.write_text(src.replace('name = "cartpole"', 'name = "long"').replace("horizon = 500", "horizon = 10000000"))
+    done = run_python(
+        "import cpsbench\n"
+        "try:\n"
+        f"    cpsbench.make_vec({str(path)!r}, 10000, sensor_delay=10**7)\n"
+        "except MemoryError as e:\n"
+        "    print('refused:', e)\n"
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert re.search(r"refused: num_envs=10000 would need about .* of memory .* is available", done.stdout), done.stdout
