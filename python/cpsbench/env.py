@@ -129,6 +129,10 @@ class CpsbenchEnv(gym.Env):
     ``info`` carries ``state`` (the true, noise-free x_t, float64), ``applied_action``
     (after actuator faults), ``levels`` (actuator levels applied), ``t`` and ``diverged``.
 
+    Threads: an env may be used from any thread; calls on one env take turns.
+    Divergence: a step whose state becomes non-finite or whose observation leaves
+    float32's range terminates with ``info["diverged"]`` (see :meth:`step`).
+
     Actions: ``Discrete(n)``, or on a continuous plant (``pendulum-continuous``,
     ``Pendulum-v1``, …) ``Box(low, high)`` float32 with one command per actuator,
     clipped to the box; ``info["levels"]`` shows what was applied.
