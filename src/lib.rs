@@ -53,6 +53,7 @@ pub mod noise;
 pub mod plant;
 pub mod policy;
 pub mod record;
+pub mod render;
 pub mod report;
 pub mod results;
 pub mod rng;

@@ -33,7 +33,7 @@
 
 mod layout;
 mod recorder;
-mod scene;
+pub(crate) mod scene;
 mod store;
 mod train;
 

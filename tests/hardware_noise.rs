@@ -322,7 +322,7 @@ episodes = 2
         ),
         (
             "[{p2 = 0.1}, {p2 = 0.1}]",
-            vec!["eval_gate_noise[1]", "listed twice"],
+            vec!["eval_gate_noise", "twice (entries 1 and 2)"],
         ),
         ("[\"nope\"]", vec!["eval_gate_noise[0]", "nope"]),
         ("[{name = 4, p2 = 0.1}]", vec!["eval_gate_noise[0]", "name"]),

@@ -42,6 +42,8 @@ pub enum Command {
     Devices(devices::DevicesArgs),
     /// Run episodes of a fixed controller on a plant and summarise (optionally dump every step to CSV).
     Rollout(rollout::RolloutArgs),
+    /// Draw episodes of a controller or policy on a plant as an animated GIF (`rollout --gif`).
+    Render(rollout::RenderArgs),
     /// Train an MLP or VQC policy with REINFORCE; writes config.json, reward_log.csv and the policy.
     Train(Box<train::TrainArgs>),
     /// Evaluate a saved policy: M rollouts per observation-noise level σ and seed.
@@ -232,6 +234,7 @@ fn run(cli: Cli, given: &[String]) -> i32 {
         Command::Plants(a) => plants::run(a),
         Command::Devices(a) => devices::run(a),
         Command::Rollout(a) => rollout::run(a),
+        Command::Render(a) => rollout::run_render(a),
         Command::Train(a) => train::run(*a, given),
         Command::Eval(a) => eval::run(a),
         Command::Act(a) => eval::run_act(a),

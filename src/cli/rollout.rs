@@ -14,6 +14,23 @@ use cpsbench::noise::parse_list;
 use cpsbench::plant::{Backend, Env, spec};
 use cpsbench::policy::{Inference, onnx};
 
+/// Flags of `cpsbench render`: a rollout drawn into an animated GIF.
+#[derive(Debug, Args)]
+pub struct RenderArgs {
+    /// The GIF to write.
+    #[arg(long, value_name = "FILE.gif")]
+    pub out: PathBuf,
+    /// The rollout to draw (plant, policy, episodes, seed, noise; `--gif-size`, `--gif-fps`).
+    #[command(flatten)]
+    pub rollout: RolloutArgs,
+}
+
+/// Runs `cpsbench render`: `rollout --gif OUT`.
+pub fn run_render(mut a: RenderArgs) -> anyhow::Result<()> {
+    a.rollout.gif = Some(a.out);
+    run(a.rollout)
+}
+
 /// Flags of `cpsbench rollout`.
 #[derive(Debug, Args)]
 pub struct RolloutArgs {
@@ -53,6 +70,16 @@ pub struct RolloutArgs {
     /// true vs observed state, actions and rewards. Open it with `cpsbench replay FILE.rrd`.
     #[arg(long, value_name = "FILE.rrd")]
     pub record: Option<PathBuf>,
+    /// Also draw every step of the episodes into an animated GIF (software
+    /// rendering, the scene the recordings show; `cpsbench render` is this flag).
+    #[arg(long, value_name = "FILE.gif")]
+    pub gif: Option<PathBuf>,
+    /// GIF frame size in pixels, WIDTHxHEIGHT.
+    #[arg(long, value_name = "WxH", default_value = "600x400")]
+    pub gif_size: String,
+    /// GIF frames per second (default: the plant's real time, 1/dt, at most 50).
+    #[arg(long, value_name = "FPS")]
+    pub gif_fps: Option<f64>,
     /// Noise and fault settings.
     #[command(flatten)]
     pub noise: NoiseArgs,
@@ -118,6 +145,32 @@ pub fn run(a: RolloutArgs) -> anyhow::Result<()> {
         )?),
         None => None,
     };
+    let mut gif = match &a.gif {
+        Some(p) => {
+            // Refused before any episode runs, so no work is drawn for nothing.
+            if p.is_dir() {
+                anyhow::bail!(
+                    "--gif: {} is a directory; give a file name like run.gif",
+                    p.display()
+                );
+            }
+            cpsbench::io::ensure_writable_dir(
+                p.parent()
+                    .filter(|d| !d.as_os_str().is_empty())
+                    .unwrap_or(std::path::Path::new(".")),
+            )
+            .map_err(|e| anyhow::anyhow!("--gif: {e:#}"))?;
+            let (w, h) = parse_size(&a.gif_size)?;
+            let r = cpsbench::render::Renderer::new(&spec, a.backend, w, h)
+                .map_err(|e| anyhow::anyhow!("--gif-size: {e:#}"))?;
+            let fps = a.gif_fps.unwrap_or((1.0 / spec.model().dt).min(50.0));
+            Some(
+                cpsbench::render::GifRecorder::new(r, fps)
+                    .map_err(|e| anyhow::anyhow!("--gif-fps: {e:#}"))?,
+            )
+        }
+        None => None,
+    };
     let mut dump = a.dump.as_ref().map(|_| Dump::new(&env));
     let mut results = Vec::new();
     for e in 0..a.episodes {
@@ -137,13 +190,20 @@ pub fn run(a: RolloutArgs) -> anyhow::Result<()> {
             Some(x0) => Start::State(x0, seed),
             None => Start::Seed(seed),
         };
-        let mut watchers = (dump.as_mut(), recorder.as_mut());
+        let mut watchers = ((dump.as_mut(), recorder.as_mut()), gif.as_mut());
         let r = run_episode(&mut env, actor.as_mut(), start, &mut watchers)?;
         results.push(r);
     }
     if let (Some(p), Some(d)) = (&a.dump, &dump) {
         cpsbench::io::write_text(p, &d.text)?;
     }
+    let drawn = match (&a.gif, gif) {
+        (Some(p), Some(g)) => {
+            let frames = g.frames();
+            Some((p, frames, g.save(p)?))
+        }
+        _ => None,
+    };
     let recorded = match (&a.record, recorder) {
         (Some(p), Some(r)) => Some((p, r.save(p)?)),
         _ => None,
@@ -206,6 +266,9 @@ pub fn run(a: RolloutArgs) -> anyhow::Result<()> {
     if let Some(p) = &a.dump {
         println!("wrote {}", p.display());
     }
+    if let Some((p, frames, bytes)) = drawn {
+        println!("wrote {} ({frames} frames, {bytes} bytes)", p.display());
+    }
     if let Some((p, bytes)) = recorded {
         println!(
             "wrote {} ({bytes} bytes); open it with: cpsbench replay {}",
@@ -214,6 +277,17 @@ pub fn run(a: RolloutArgs) -> anyhow::Result<()> {
         );
     }
     Ok(())
+}
+
+/// `WIDTHxHEIGHT` of `--gif-size`.
+fn parse_size(s: &str) -> anyhow::Result<(u32, u32)> {
+    let bad =
+        || anyhow::anyhow!("--gif-size: expected WIDTHxHEIGHT in pixels like 600x400, got `{s}`");
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(bad)?;
+    Ok((
+        w.trim().parse().map_err(|_| bad())?,
+        h.trim().parse().map_err(|_| bad())?,
+    ))
 }
 
 /// Like [`parse_list`] but allows negative values (states, not standard deviations).

@@ -60,7 +60,13 @@ fn check(m: &Matrix, cell: &Cell, out: &Path, plant_text: &str) -> Result<(), St
         return Err("its training configuration changed since it was computed".into());
     }
     // The conditions today's matrix evaluates this very cell under.
-    check_files(m, &dir, &cell.plant, Some(conditions::is_quantum(cell)), &done)
+    check_files(
+        m,
+        &dir,
+        &cell.plant,
+        Some(conditions::is_quantum(cell)),
+        &done,
+    )
 }
 
 /// Checks the files of the finished cell `key` of matrix `m` in `out` (its

@@ -39,7 +39,7 @@ const JOINT_COLOR: [u8; 3] = [235, 235, 235];
 
 /// One body, as drawn.
 #[derive(Debug, Clone)]
-pub(super) struct BodyDraw {
+pub(crate) struct BodyDraw {
     pub name: String,
     pub fixed: bool,
     pub shape: ShapeSpec,
@@ -51,7 +51,7 @@ pub(super) struct BodyDraw {
 /// One joint, as drawn: a line from the parent anchor to the child anchor
 /// (the joint displacement of a slider) and a dot at the child anchor (a hinge).
 #[derive(Debug, Clone)]
-pub(super) struct JointDraw {
+pub(crate) struct JointDraw {
     pub name: String,
     pub parent: usize,
     pub child: usize,
@@ -70,7 +70,7 @@ impl JointDraw {
 
 /// The drawable description of a plant.
 #[derive(Debug, Clone)]
-pub(super) struct Scene {
+pub(crate) struct Scene {
     pub bodies: Vec<BodyDraw>,
     pub joints: Vec<JointDraw>,
     /// Characteristic size of the plant (m), for line widths and marker sizes.
@@ -79,7 +79,7 @@ pub(super) struct Scene {
 
 /// An axis-aligned box in world coordinates (y up).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub(super) struct Bounds {
+pub(crate) struct Bounds {
     pub min: [f64; 2],
     pub max: [f64; 2],
 }
@@ -135,7 +135,7 @@ fn rotate(p: [f64; 2], a: f64) -> [f64; 2] {
 }
 
 /// A body-frame point in world coordinates.
-pub(super) fn to_world(pose: [f64; 3], p: [f64; 2]) -> [f64; 2] {
+pub(crate) fn to_world(pose: [f64; 3], p: [f64; 2]) -> [f64; 2] {
     let r = rotate(p, pose[2]);
     [pose[0] + r[0], pose[1] + r[1]]
 }
@@ -217,7 +217,7 @@ impl Scene {
     /// Logs everything that never changes: the y-up mirror, every shape in its
     /// body frame, the poses of fixed bodies and the joint markers' style.
     /// Each entity gets one call, hence one chunk: files stay small.
-    pub fn log_static(&self, rec: &mut Store) -> anyhow::Result<()> {
+    pub(super) fn log_static(&self, rec: &mut Store) -> anyhow::Result<()> {
         rec.log_static("plant", &Transform3D::from_scale([1.0, -1.0, 1.0]))?;
         for (i, body) in self.bodies.iter().enumerate() {
             let mut parts = self.shape(body, 10.0 + 3.0 * i as f32);
