@@ -1,5 +1,7 @@
-"""Vector-env throughput, side by side: cpsbench (rapier and reference backends)
-against Gymnasium's CartPole-v1 with SyncVectorEnv and EnvPool's CartPole-v1.
+"""Vector-env throughput, side by side: cpsbench (rapier and reference backends,
+and its Stable-Baselines3 adapter) against Gymnasium's CartPole-v1 (SyncVectorEnv,
+and its own NumPy-vectorised CartPole, ``vectorization_mode="vector_entry_point"``),
+SB3's DummyVecEnv, and EnvPool's CartPole-v1; then SB3 PPO end to end on each path.
 
     target/python-venv/bin/python -m pip install envpool   # optional peer
     target/python-venv/bin/python benches/python_vec.py    # writes results/python_vec/
@@ -33,7 +35,11 @@ def measure(make, n: int, seconds: float) -> float:
     envs = make()
     rng = np.random.default_rng(0)
     actions = rng.integers(0, 2, size=(1024, n))
-    envs.reset(seed=0)
+    if hasattr(envs, "step_async"):  # an SB3 VecEnv: seed() then reset()
+        envs.seed(0)
+        envs.reset()
+    else:
+        envs.reset(seed=0)
     for i in range(20):  # warm-up: caches, thread pools, first autoresets
         envs.step(actions[i % 1024])
     steps = 0
@@ -58,7 +64,30 @@ def peers(threads: int):
             "gymnasium SyncVectorEnv",
             lambda n: lambda: gym.make_vec("CartPole-v1", num_envs=n, vectorization_mode="sync"),
         ),
+        (
+            "gymnasium vectorised CartPole",
+            lambda n: lambda: gym.make_vec("CartPole-v1", num_envs=n, vectorization_mode="vector_entry_point"),
+        ),
     ]
+    try:
+        from stable_baselines3.common.vec_env import DummyVecEnv
+
+        from cpsbench.sb3 import make_vec_env
+
+        out.append(
+            (
+                "cpsbench SB3 adapter",
+                lambda n: lambda: make_vec_env("cartpole", n, monitor=False, threads=threads),
+            )
+        )
+        out.append(
+            (
+                "SB3 DummyVecEnv (gymnasium)",
+                lambda n: lambda: DummyVecEnv([lambda: gym.make("CartPole-v1")] * n),
+            )
+        )
+    except ImportError:
+        print("stable-baselines3 is not installed: its columns are left out", file=sys.stderr)
     try:
         import envpool
 
@@ -75,10 +104,32 @@ def peers(threads: int):
     return out
 
 
+def ppo_steps_per_second(path: str, n: int, steps: int, threads: int) -> float:
+    """SB3 PPO, end to end (rollouts and updates), on one path; steps per second."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env as sb3_make_vec_env
+
+    from cpsbench.sb3 import make_vec_env
+
+    if path == "cpsbench SB3 adapter":
+        venv = make_vec_env("cartpole", n, seed=0, threads=threads)
+    elif path == "SB3 DummyVecEnv (cpsbench)":
+        venv = sb3_make_vec_env("cpsbench/CartPole-v1", n_envs=n, seed=0)
+    else:
+        venv = sb3_make_vec_env("CartPole-v1", n_envs=n, seed=0)
+    model = PPO("MlpPolicy", venv, n_steps=max(16, 2048 // n), seed=0, device="cpu")
+    model.learn(n * model.n_steps)  # warm-up: one rollout and update
+    start = time.perf_counter()
+    model.learn(steps, reset_num_timesteps=False)
+    return steps / (time.perf_counter() - start)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--sizes", default="1,16,64,256", help="numbers of sub-envs, comma-separated")
     ap.add_argument("--seconds", type=float, default=2.0, help="stepping time per measurement")
+    ap.add_argument("--ppo-steps", type=int, default=40_000, help="SB3 PPO steps per path (0: skip)")
+    ap.add_argument("--ppo-envs", type=int, default=8, help="sub-envs for SB3 PPO")
     ap.add_argument("--out", default="results/python_vec", help="folder for table.md, steps_per_second.csv, meta.json")
     a = ap.parse_args()
     sizes = [int(s) for s in a.sizes.split(",")]
@@ -102,13 +153,30 @@ def main() -> None:
     lines.append("|---|" + "--:|" * len(sizes))
     for name, row in table.items():
         lines.append(f"| {name} | " + " | ".join(f"{row[n]:,.0f}" for n in sizes) + " |")
-    for peer in ("gymnasium SyncVectorEnv", "envpool"):
+    for peer in ("gymnasium SyncVectorEnv", "gymnasium vectorised CartPole", "SB3 DummyVecEnv (gymnasium)", "envpool"):
         if peer in table:
             lines.append(
                 f"| cpsbench rapier ÷ {peer} | "
                 + " | ".join(f"{base[n] / table[peer][n]:.2f}×" for n in sizes)
                 + " |"
             )
+    if a.ppo_steps > 0 and "cpsbench SB3 adapter" in table:
+        paths = ["cpsbench SB3 adapter", "SB3 DummyVecEnv (cpsbench)", "SB3 DummyVecEnv (gymnasium)"]
+        ppo = {p: ppo_steps_per_second(p, a.ppo_envs, a.ppo_steps, threads) for p in paths}
+        for p, v in ppo.items():
+            print(f"{'SB3 PPO on ' + p:>40}  {v:>10,.0f} steps/s", flush=True)
+        lines += [
+            "",
+            f"| SB3 PPO end to end ({a.ppo_envs} envs, {a.ppo_steps} steps, CPU) | steps/s | ÷ DummyVecEnv (gymnasium) |",
+            "|---|--:|--:|",
+        ]
+        for p, v in ppo.items():
+            lines.append(f"| {p} | {v:,.0f} | {v / ppo[paths[2]]:.2f}× |")
+        with (out / "ppo_steps_per_second.csv").open("w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["path", "steps_per_second"])
+            for p, v in ppo.items():
+                w.writerow([p, f"{v:.0f}"])
     md = "\n".join(lines) + "\n"
     (out / "table.md").write_text(md)
     meta = {
@@ -120,7 +188,14 @@ def main() -> None:
         "numpy": np.__version__,
         "cpsbench": cpsbench.__version__,
         "seconds_per_measurement": a.seconds,
+        "ppo_steps": a.ppo_steps,
+        "ppo_envs": a.ppo_envs,
     }
+    for mod in ("stable_baselines3", "torch"):
+        try:
+            meta[mod] = __import__(mod).__version__
+        except ImportError:
+            pass
     try:
         import envpool
 

@@ -41,12 +41,15 @@ def _register() -> None:
     for env_id, plant in ids().items():
         if env_id in gymnasium.registry:
             continue
-        # No max_episode_steps: the env truncates at its own horizon (the
-        # `horizon` option), so no TimeLimit wrapper second-guesses it.
+        info = _native.plant_info(plant)
+        # max_episode_steps is the plant's horizon: gymnasium.make's TimeLimit
+        # truncates where the plant file says (and `max_episode_steps=N` moves it).
         gymnasium.register(
             id=env_id,
             entry_point="cpsbench.env:CpsbenchEnv",
             vector_entry_point="cpsbench.vector:CpsbenchVectorEnv",
+            max_episode_steps=info["horizon"],
+            reward_threshold=info["reward_threshold"],
             kwargs={"plant": plant},
         )
 

@@ -34,11 +34,13 @@ def record_path(record: Any) -> str | None:
 def observation_space(bounds: list[tuple[float, float]]) -> spaces.Box:
     """A float32 `Box` from per-dimension `[low, high]` pairs.
 
-    Unbounded dimensions get float32's largest magnitude, as Gymnasium's own
-    classic-control envs write them (an infinite bound makes ``check_env`` warn).
+    Unbounded dimensions (and bounds past float32's range) are ``±inf``, as
+    Gymnasium's own CartPole writes them.
     """
-    big = np.finfo(np.float32).max
-    b = np.clip(np.asarray(bounds, dtype=np.float64).reshape(-1, 2), -big, big)
+    big = float(np.finfo(np.float32).max)
+    b = np.asarray(bounds, dtype=np.float64).reshape(-1, 2).copy()
+    b[b >= big] = np.inf
+    b[b <= -big] = -np.inf
     return spaces.Box(
         low=b[:, 0].astype(np.float32), high=b[:, 1].astype(np.float32), dtype=np.float32
     )
@@ -98,10 +100,36 @@ def reset_state(state: Any, names: list[str]) -> list[float]:
     return [float(v) for v in x]
 
 
-def metadata(plant_info: dict[str, Any], backend: str) -> dict[str, Any]:
+#: Where Gymnasium's registry creates cpsbench envs from.
+ENTRY_POINT = "cpsbench.env:CpsbenchEnv"
+
+#: Render modes of an env: frames drawn in software (no display needed).
+RENDER_MODES = ["rgb_array"]
+
+#: Default frame size (width, height), as Gymnasium's classic-control envs draw.
+RENDER_SIZE = (600, 400)
+
+
+def check_render_size(size: Any) -> tuple[int, int]:
+    """Checks the `render_size` option: (width, height) in pixels."""
+    try:
+        w, h = size
+        if any(isinstance(v, bool) or not isinstance(v, (int, np.integer)) for v in (w, h)):
+            raise TypeError
+    except (TypeError, ValueError):
+        raise TypeError(f"render_size: expected (width, height) in pixels, got {size!r}") from None
+    for name, v in (("width", w), ("height", h)):
+        if not 16 <= v <= _native.MAX_RENDER_SIDE:
+            raise ValueError(
+                f"render_size: the {name} must be between 16 and {_native.MAX_RENDER_SIDE} pixels, got {v}"
+            )
+    return int(w), int(h)
+
+
+def metadata(plant_info: dict[str, Any], backend: str, render_modes: list[str] | None = None) -> dict[str, Any]:
     """The ``metadata`` dict of a cpsbench env or vector env."""
     return {
-        "render_modes": [],
+        "render_modes": list(render_modes or []),
         "render_fps": 1.0 / plant_info["dt"],
         "plant": plant_info["name"],
         "backend": backend,
@@ -127,7 +155,18 @@ class CpsbenchEnv(gym.Env):
     any seed draws ``s`` from ``np_random`` (OS entropy), as Gymnasium does.
 
     ``info`` carries ``state`` (the true, noise-free x_t, float64), ``applied_action``
-    (after actuator faults), ``levels`` (actuator levels applied), ``t`` and ``diverged``.
+    (after actuator faults: an index, or on a continuous plant the command applied),
+    ``levels`` (actuator levels applied), ``t``, ``violated`` (a safety constraint broke:
+    the cost signal of safe RL) and ``diverged``; a reset's info also has
+    ``episode_seed`` (a ``numpy.uint64``, so Gymnasium's vector envs batch it).
+
+    Rendering: ``render_mode="rgb_array"`` makes ``render()`` return the current
+    frame, ``H × W × 3`` uint8 (``render_size=(W, H)``, default 600 × 400), drawn in
+    software from the plant file's bodies and joints, with disturbance forces as arrows.
+
+    Copies: an env pickles and deep-copies; the copy continues exactly as the
+    original would (it replays the current episode from its seed). An env with
+    ``record=`` cannot be copied (two envs would write one file).
 
     Threads: an env may be used from any thread; calls on one env take turns.
     Divergence: a step whose state becomes non-finite or whose observation leaves
@@ -138,7 +177,7 @@ class CpsbenchEnv(gym.Env):
     clipped to the box; ``info["levels"]`` shows what was applied.
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": RENDER_MODES, "render_fps": 50}
 
     def __init__(
         self,
@@ -148,46 +187,117 @@ class CpsbenchEnv(gym.Env):
         horizon: int | None = None,
         record: str | PathLike | None = None,
         render_mode: str | None = None,
+        render_size: tuple[int, int] = RENDER_SIZE,
         **noise: Any,
     ) -> None:
-        if render_mode is not None:
-            raise ValueError(f"render_mode: cpsbench envs do not render ({render_mode!r}); use record=")
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise ValueError(
+                f"render_mode: {render_mode!r} is not a render mode of cpsbench envs; "
+                f"expected one of {RENDER_MODES} or None (record= writes a Rerun recording)"
+            )
         plant = str(plant)
+        if os.path.isfile(plant):
+            # A copy made elsewhere (another working folder) finds the same file.
+            plant = os.path.abspath(plant)
         backend = _options.backend(backend)
+        size = render_size if render_mode is None else check_render_size(render_size)
         self._lock = threading.Lock()
         self._closed = False
         self.plant_info = _native.plant_info(plant)
-        self._native = _native.NativeEnv(
-            plant,
-            backend,
-            _options.noise_json(noise),
-            _options.horizon(horizon),
-            record_path(record),
-        )
+        record = record_path(record)
+        self._ctor = {
+            "plant": plant,
+            "backend": backend,
+            "noise_json": _options.noise_json(noise),
+            "horizon": _options.horizon(horizon),
+            "record": record,
+            "render_mode": render_mode,
+            "render_size": size,
+        }
+        self._open_native()
         self.observation_space = observation_space(self._native.observation_bounds())
         self.action_space = action_space(self.plant_info)
-        self.metadata = metadata(self.plant_info, backend)
-        self.render_mode = None
+        self.metadata = metadata(self.plant_info, backend, RENDER_MODES)
+        self.render_mode = render_mode
         self._run_seed: int | None = None
         self._episodes = 0
         self._running = False
+        # The current episode as (seed, start state, actions): what a copy replays.
+        self._episode_log: tuple[int, list[float] | None, list[Any]] | None = None
+
+    def _open_native(self) -> None:
+        c = self._ctor
+        self._native = _native.NativeEnv(c["plant"], c["backend"], c["noise_json"], c["horizon"], c["record"])
+        self._renderer = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        if self._ctor["record"] is not None:
+            raise TypeError(
+                f"an env recording to {self._ctor['record']!r} cannot be pickled or copied "
+                "(two envs would write one file); create the copy without record="
+            )
+        with self._lock:
+            state = {k: v for k, v in self.__dict__.items() if k not in ("_native", "_lock", "_renderer")}
+            state["_native_horizon"] = self._native.horizon()
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        horizon = state.pop("_native_horizon")
+        self.__dict__.update(state)
+        self._lock = threading.Lock()
+        self._open_native()
+        if self._closed:
+            self._native.close()
+            return
+        self._native.set_horizon(horizon)
+        if self._episode_log is not None:
+            # Every stream of an episode derives from its seed: replaying its
+            # actions reproduces the state, noise and fault streams exactly.
+            seed, start, actions = self._episode_log
+            self._native.reset(seed, start)
+            continuous = isinstance(self.action_space, spaces.Box)
+            for a in actions:
+                if continuous:
+                    self._native.step_continuous(a)
+                else:
+                    self._native.step(a)
+
+    def render(self):
+        """The current frame (``render_mode="rgb_array"``): ``H × W × 3`` uint8, RGB.
+
+        Returns None (with Gymnasium's warning) when the env was made without a render mode.
+        """
+        if self.render_mode is None:
+            gym.logger.warn(
+                "render() was called without a render mode; make the env with render_mode='rgb_array'"
+            )
+            return None
+        with self._lock:
+            self._check_open()
+            if self._renderer is None:
+                w, h = self._ctor["render_size"]
+                self._renderer = _native.NativeRenderer(self._ctor["plant"], self._ctor["backend"], w, h)
+            return self._renderer.draw(self._native)
 
     @property
     def horizon(self) -> int:
-        """Steps before truncation."""
+        """Steps before the env truncates (made by ``gymnasium.make`` without
+        ``horizon=``, its ``TimeLimit`` truncates instead, from the first reset on)."""
         return self._native.horizon()
 
     def _info(self, seed: int | None = None) -> dict[str, Any]:
         state, applied, levels, t, violated = self._native.info()
         info = {
             "state": state,
-            "applied_action": applied,
+            "applied_action": levels.copy() if self.plant_info["action_box"] is not None else applied,
             "levels": levels,
             "t": t,
             "violated": violated,
         }
         if seed is not None:
-            info["episode_seed"] = seed
+            # uint64, not int: seeds reach 2**64 - 1, and Gymnasium's vector envs
+            # batch a Python int into an int64 array.
+            info["episode_seed"] = np.uint64(seed)
         return info
 
     def _check_open(self) -> None:
@@ -224,14 +334,27 @@ class CpsbenchEnv(gym.Env):
             self._run_seed, self._episodes = seed, 0
         elif self._run_seed is None:
             self._run_seed, self._episodes = int(self.np_random.integers(0, 2**63)), 0
+        self._sync_horizon()
         episode = _native.episode_seed(self._run_seed, self._episodes)
         self._episodes += 1
         self._running = False
+        self._episode_log = None
         obs = self._native.reset(episode, state)
+        self._episode_log = (episode, state, [])
         self._running = True
         info = self._info(episode)
         info["diverged"] = False
         return obs, info
+
+    def _sync_horizon(self) -> None:
+        """Through ``gymnasium.make``, a ``TimeLimit`` of ``spec.max_episode_steps``
+        (the plant's horizon unless ``max_episode_steps=`` says otherwise) wraps the
+        env: without an explicit ``horizon``, that limit governs, so
+        ``make(id, max_episode_steps=1000)`` gives 1000-step episodes."""
+        spec = getattr(self, "spec", None)
+        if self._ctor["horizon"] is None and spec is not None and spec.entry_point == ENTRY_POINT:
+            if self._native.horizon() != _native.MAX_HORIZON:
+                self._native.set_horizon(_native.MAX_HORIZON)
 
     def step(self, action):
         """Applies one action; returns ``(obs, reward, terminated, truncated, info)``.
@@ -252,8 +375,11 @@ class CpsbenchEnv(gym.Env):
         if isinstance(self.action_space, spaces.Box):
             command = continuous_command(action, self.action_space)
             result = self._native.step_continuous(command)
+            self._episode_log[2].append(command)
         else:
-            result = self._native.step(self._action_index(action))
+            index = self._action_index(action)
+            result = self._native.step(index)
+            self._episode_log[2].append(index)
         obs, reward, terminated, truncated, diverged = result
         if terminated or truncated:
             self._running = False
@@ -269,7 +395,7 @@ class CpsbenchEnv(gym.Env):
         if isinstance(action, (bool, np.bool_)) or not isinstance(action, (int, np.integer)):
             raise InvalidAction(f"action must be an integer in 0..{n}, got {action!r}")
         if not 0 <= action < n:
-            raise InvalidAction(f"action {action} is out of range: this plant has {n} actions (0..{n})")
+            raise InvalidAction(f"action {action} is out of range: this plant has {n} actions (0 to {n - 1})")
         return int(action)
 
     def close(self) -> None:

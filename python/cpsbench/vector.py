@@ -22,19 +22,30 @@ class CpsbenchVectorEnv(VectorEnv):
     ``threads`` worker threads with the GIL released. Results of a seeded vector
     env do not depend on ``threads``: each sub-env owns its random streams.
 
-    Autoreset is Gymnasium's ``NEXT_STEP`` (``metadata["autoreset_mode"]``): after
-    a sub-env's episode ends, the next ``step`` ignores its action and returns its
-    reset observation with reward 0 and both flags ``False``.
+    Autoreset (``autoreset_mode``, also in ``metadata["autoreset_mode"]``) is one of
+    Gymnasium's three modes:
+
+    - ``NEXT_STEP`` (default): after a sub-env's episode ends, the next ``step``
+      ignores its action and returns its reset observation with reward 0 and both
+      flags ``False``.
+    - ``SAME_STEP``: the step that ends an episode returns the next episode's first
+      observation; the final one is in ``infos["final_obs"]`` (and
+      ``infos["final_info"]``), masked by ``infos["_final_obs"]``.
+    - ``DISABLED``: nothing resets by itself; ``reset(options={"reset_mask": mask})``
+      resets the sub-envs where ``mask`` is true (stepping an ended one is a
+      ``RuntimeError``).
 
     Seeding: ``reset(seed=s)`` gives sub-env ``i`` the run seed ``s + i``
     (a list gives one seed per sub-env), so its episodes are those of
     ``cpsbench rollout --seed s+i``; ``reset()`` continues each run.
 
     ``infos`` has ``state`` (true states, ``[num_envs, state_dim]`` float64),
-    ``applied_action`` (after actuator faults) and ``diverged`` (the state became
+    ``applied_action`` (after actuator faults), ``violated`` (a safety constraint
+    broke at the last step: the cost signal of safe RL), ``t`` (steps into the
+    episode), ``episode_seed`` (uint64) and ``diverged`` (the state became
     non-finite or an observation left float32's range: that sub-env's episode
     terminated, and its observation is the last one that could be delivered),
-    each with its ``_key`` mask.
+    each with its ``_key`` mask, as a single env's info carries them.
 
     Thread-safe: calls from several threads take turns (each call's results are
     its own); stepping runs with the GIL released.
@@ -53,11 +64,25 @@ class CpsbenchVectorEnv(VectorEnv):
         *,
         threads: int | None = None,
         horizon: int | None = None,
+        max_episode_steps: int | None = None,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         render_mode: str | None = None,
         **noise: Any,
     ) -> None:
         if render_mode is not None:
-            raise ValueError(f"render_mode: cpsbench envs do not render ({render_mode!r})")
+            raise ValueError(
+                f"render_mode: the native vector env does not render ({render_mode!r}); "
+                "render single envs (cpsbench.make(..., render_mode='rgb_array'))"
+            )
+        # gymnasium.make_vec passes the registered max_episode_steps: the horizon.
+        if max_episode_steps is not None:
+            max_episode_steps = _options.horizon(max_episode_steps)
+            if horizon is not None and _options.horizon(horizon) != max_episode_steps:
+                raise ValueError(
+                    f"horizon={horizon} and max_episode_steps={max_episode_steps} disagree; give one"
+                )
+            horizon = max_episode_steps
+        mode = _autoreset_mode(autoreset_mode)
         if "record" in noise:
             raise TypeError("record: recordings are per env; use cpsbench.make(..., record=PATH)")
         num_envs = _options.whole("num_envs", num_envs, 1, _native.MAX_NUM_ENVS)
@@ -79,7 +104,9 @@ class CpsbenchVectorEnv(VectorEnv):
         self.single_action_space = action_space(self.plant_info)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
-        self.metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, **metadata(self.plant_info, backend)}
+        self._native.set_autoreset(mode.name.lower())
+        self.autoreset_mode = mode
+        self.metadata = {"autoreset_mode": mode, **metadata(self.plant_info, backend)}
         self.render_mode = None
         self._seeded = False
 
@@ -99,16 +126,25 @@ class CpsbenchVectorEnv(VectorEnv):
 
     def _result(self, native: tuple) -> tuple:
         """``(obs, rewards, terminations, truncations, infos)`` from one native call."""
-        obs, rewards, terminated, truncated, diverged, states, applied = native
+        (obs, rewards, terminated, truncated, diverged, states, applied,
+         violated, t, seeds, final_obs, ended) = native
         mask = np.ones(self.num_envs, dtype=np.bool_)
-        infos = {
-            "state": states,
-            "_state": mask,
-            "applied_action": applied,
-            "_applied_action": mask.copy(),
-            "diverged": diverged,
-            "_diverged": mask.copy(),
-        }
+        infos = {}
+        for key, value in (("state", states), ("applied_action", applied), ("violated", violated),
+                           ("t", t), ("episode_seed", seeds), ("diverged", diverged)):
+            infos[key] = value
+            infos["_" + key] = mask.copy()
+        if ended.any():
+            # SAME_STEP: the episodes that ended in this call, as Gymnasium's own
+            # vector envs report them.
+            final = np.full(self.num_envs, None, dtype=object)
+            for i in np.flatnonzero(ended):
+                final[i] = final_obs[i]
+            infos["final_obs"] = final
+            infos["_final_obs"] = ended
+            infos["final_info"] = {"diverged": diverged.copy(), "_diverged": ended.copy()}
+            infos["_final_info"] = ended.copy()
+            # The flags and reward are the ended episode's; the new one's t is 0.
         return obs, rewards, terminated, truncated, infos
 
     def _check_open(self) -> None:
@@ -118,8 +154,16 @@ class CpsbenchVectorEnv(VectorEnv):
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
         """Resets every sub-env; see the class docs for the seeding rule."""
         self._check_open()
+        mask = None
         if options:
-            raise ValueError("options: the vector env's reset takes no options")
+            unknown = set(options) - {"reset_mask"}
+            if unknown:
+                raise ValueError(f"options: unknown keys {sorted(unknown)}; the vector env's reset takes 'reset_mask'")
+            mask = np.asarray(options["reset_mask"])
+            if mask.dtype != np.bool_ or mask.shape != (self.num_envs,):
+                raise ValueError(
+                    f'options["reset_mask"]: expected {self.num_envs} booleans (one per sub-env), got {options["reset_mask"]!r}'
+                )
         if isinstance(seed, (list, tuple, np.ndarray)):
             if len(seed) != self.num_envs:
                 raise ValueError(f"seed: expected {self.num_envs} seeds (one per sub-env), got {len(seed)}")
@@ -137,7 +181,12 @@ class CpsbenchVectorEnv(VectorEnv):
             seeds = [int(x) for x in self.np_random.integers(0, 2**63, size=self.num_envs)]
         else:
             seeds = None
-        obs, *_, infos = self._result(self._native.reset(seeds))
+        if mask is not None and self._seeded:
+            if seeds is not None:
+                seeds = [s if m else 0 for s, m in zip(seeds, mask)]
+            obs, *_, infos = self._result(self._native.reset_some([bool(m) for m in mask], seeds))
+        else:
+            obs, *_, infos = self._result(self._native.reset(seeds))
         self._seeded = True
         return obs, infos
 
@@ -179,6 +228,19 @@ class CpsbenchVectorEnv(VectorEnv):
 
     def close_extras(self, **kwargs: Any) -> None:
         """Nothing to release beyond the Rust object."""
+
+
+def _autoreset_mode(mode: Any) -> AutoresetMode:
+    """An ``AutoresetMode`` (or its name, any case) as the vector env takes it."""
+    if isinstance(mode, AutoresetMode):
+        return mode
+    if isinstance(mode, str):
+        for m in AutoresetMode:
+            if mode.lower() in (m.value.lower(), m.name.lower()):
+                return m
+    raise ValueError(
+        f"autoreset_mode: expected gymnasium.vector.AutoresetMode.NEXT_STEP, SAME_STEP or DISABLED, got {mode!r}"
+    )
 
 
 def make_vec(

@@ -171,6 +171,13 @@ impl NativeEnv {
         self.with("horizon", |i| Ok(i.env.horizon()))
     }
 
+    /// Sets the truncation horizon (what `gymnasium.make(..., max_episode_steps=N)` asks for).
+    fn set_horizon(&self, horizon: usize) -> PyResult<()> {
+        self.with("set_horizon", |i| {
+            i.env.set_horizon(horizon).map_err(crate::value_error)
+        })
+    }
+
     /// Starts an episode whose every stream derives from `seed`; returns y₀ as float32.
     /// With `state`, x₀ is that state instead of a draw from the start distribution.
     #[pyo3(signature = (seed, state=None))]
@@ -276,6 +283,15 @@ impl NativeEnv {
 
 impl NativeEnv {
     /// Runs `f` on the env, locked, with panics caught (see [`crate::guard`]).
+    /// Runs `f` on the env (for the renderer), under the same lock as every call.
+    pub(crate) fn with_env<T>(
+        &self,
+        method: &str,
+        f: impl FnOnce(&mut Env) -> PyResult<T>,
+    ) -> PyResult<T> {
+        self.with(method, |i| f(&mut i.env))
+    }
+
     fn with<T>(&self, method: &str, f: impl FnOnce(&mut Inner) -> PyResult<T>) -> PyResult<T> {
         guarded(&format!("NativeEnv.{method}"), || {
             let mut inner = try_lock(&self.inner, "this env")?;

@@ -10,6 +10,7 @@
 mod env;
 mod guard;
 mod memory;
+mod render;
 mod vector;
 
 use std::sync::Arc;
@@ -151,6 +152,7 @@ fn plant_dict<'py>(py: Python<'py>, plant: &str) -> PyResult<Bound<'py, PyDict>>
     d.set_item("card", spec.card())?;
     d.set_item("dt", m.dt)?;
     d.set_item("horizon", m.horizon)?;
+    d.set_item("reward_threshold", m.reward_threshold)?;
     d.set_item("has_reference", m.reference.is_some())?;
     d.set_item("state_names", spec.state_names())?;
     d.set_item("obs_names", spec.obs_names())?;
@@ -194,6 +196,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("MAX_HORIZON", spec::MAX_HORIZON)?;
     m.add("MAX_SENSOR_DELAY", cpsbench::noise::MAX_SENSOR_DELAY)?;
     m.add("MAX_NUM_ENVS", MAX_NUM_ENVS)?;
+    m.add("MAX_RENDER_SIDE", cpsbench::render::MAX_SIDE)?;
     m.add("MAX_THREADS", MAX_THREADS)?;
     m.add("F32_MAX", F32_MAX)?;
     m.add_function(wrap_pyfunction!(builtin_plants, m)?)?;
@@ -201,5 +204,6 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(episode_seed, m)?)?;
     m.add_class::<env::NativeEnv>()?;
     m.add_class::<vector::NativeVecEnv>()?;
+    m.add_class::<render::NativeRenderer>()?;
     Ok(())
 }

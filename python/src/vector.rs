@@ -7,7 +7,7 @@ use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
 use pyo3::exceptions::{PyMemoryError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 
-use cpsbench::vector::{VecEnv, VecEnvError};
+use cpsbench::vector::{Autoreset, VecEnv, VecEnvError};
 
 use crate::guard::{guarded, lock_detached};
 
@@ -28,7 +28,9 @@ const WHAT: &str = "this vector env";
 
 fn vec_error(e: VecEnvError) -> PyErr {
     match e {
-        VecEnvError::NotReset | VecEnvError::Env { .. } => PyRuntimeError::new_err(e.to_string()),
+        VecEnvError::NotReset | VecEnvError::Ended { .. } | VecEnvError::Env { .. } => {
+            PyRuntimeError::new_err(e.to_string())
+        }
         _ => PyValueError::new_err(e.to_string()),
     }
 }
@@ -55,10 +57,17 @@ struct Batch {
     diverged: Vec<bool>,
     states: Vec<f64>,
     applied: Vec<i64>,
+    violated: Vec<bool>,
+    steps: Vec<u64>,
+    seeds: Vec<u64>,
+    final_obs: Vec<f32>,
+    ended_now: Vec<bool>,
 }
 
 /// What `step` returns to Python: `(obs, rewards, terminated, truncated,
-/// diverged, states, applied_actions)`.
+/// diverged, states, applied_actions, violated, t, episode_seeds, final_obs,
+/// ended_now)`; the last two are the final observations of the episodes that
+/// a `SAME_STEP` autoreset ended and restarted in this call, and which those are.
 type StepResult<'py> = (
     Bound<'py, PyArray2<f32>>,
     Bound<'py, PyArray1<f64>>,
@@ -67,6 +76,11 @@ type StepResult<'py> = (
     Bound<'py, PyArray1<bool>>,
     Bound<'py, PyArray2<f64>>,
     Bound<'py, PyArray1<i64>>,
+    Bound<'py, PyArray1<bool>>,
+    Bound<'py, PyArray1<u64>>,
+    Bound<'py, PyArray1<u64>>,
+    Bound<'py, PyArray2<f32>>,
+    Bound<'py, PyArray1<bool>>,
 );
 
 impl Batch {
@@ -94,6 +108,11 @@ impl Batch {
             diverged: v.diverged().to_vec(),
             states: v.states(),
             applied: v.applied_actions().into_iter().map(|a| a as i64).collect(),
+            violated: v.violated(),
+            steps: v.steps().into_iter().map(|t| t as u64).collect(),
+            seeds: v.episode_seeds(),
+            final_obs: v.final_obs().0.iter().map(|&y| y as f32).collect(),
+            ended_now: v.final_obs().1.to_vec(),
         })
     }
 
@@ -106,6 +125,11 @@ impl Batch {
             self.diverged.into_pyarray(py),
             matrix(py, self.rows, self.states)?,
             self.applied.into_pyarray(py),
+            self.violated.into_pyarray(py),
+            self.steps.into_pyarray(py),
+            self.seeds.into_pyarray(py),
+            matrix(py, self.rows, self.final_obs)?,
+            self.ended_now.into_pyarray(py),
         ))
     }
 }
@@ -122,6 +146,18 @@ impl NativeVecEnv {
     ) -> PyResult<T> {
         guarded(&format!("NativeVecEnv.{method}"), || {
             py.detach(|| Ok(f(&*lock_detached(&self.inner, WHAT)?)))
+        })
+    }
+
+    /// A change of settings under the lock, with the GIL released.
+    fn read_mut<T: Send>(
+        &self,
+        py: Python<'_>,
+        method: &str,
+        f: impl FnOnce(&mut VecEnv) -> T + Send,
+    ) -> PyResult<T> {
+        guarded(&format!("NativeVecEnv.{method}"), || {
+            py.detach(|| Ok(f(&mut *lock_detached(&self.inner, WHAT)?)))
         })
     }
 
@@ -249,6 +285,35 @@ impl NativeVecEnv {
             PyValueError::new_err("commands must be a C-contiguous two-dimensional float64 array")
         })?;
         self.run(py, "step_continuous", |v| v.step_levels(commands))
+    }
+
+    /// Chooses the autoreset mode: `next_step` (default), `same_step` or `disabled`.
+    fn set_autoreset(&self, py: Python<'_>, mode: &str) -> PyResult<()> {
+        let mode = match mode {
+            "next_step" => Autoreset::NextStep,
+            "same_step" => Autoreset::SameStep,
+            "disabled" => Autoreset::Disabled,
+            m => {
+                return Err(PyValueError::new_err(format!(
+                    "autoreset_mode: `{m}` is not a mode; expected NEXT_STEP, SAME_STEP or DISABLED"
+                )));
+            }
+        };
+        self.read_mut(py, "set_autoreset", |v| v.set_autoreset(mode))
+    }
+
+    /// Resets the sub-envs where `mask` is true (new seedings from `seeds`
+    /// where given); returns what [`NativeVecEnv::step`] returns.
+    #[pyo3(signature = (mask, seeds=None))]
+    fn reset_some<'py>(
+        &self,
+        py: Python<'py>,
+        mask: Vec<bool>,
+        seeds: Option<Vec<u64>>,
+    ) -> PyResult<StepResult<'py>> {
+        self.run(py, "reset_some", |v| {
+            v.reset_some(&mask, seeds.as_deref()).map(|_| ())
+        })
     }
 
     /// True states `[n, state_dim]`, float64.

@@ -38,12 +38,30 @@ BOX_ADVICE = "recommend using a symmetric and normalized space"
 
 
 @pytest.mark.parametrize("plant,backend", plants_and_backends())
-def test_check_env_passes_without_warnings(plant, backend):
-    env = cpsbench.make(plant, backend)
+def test_check_env_warns_no_more_than_for_gymnasiums_own_cartpole(plant, backend):
+    # Through gymnasium.make, so check_env also tries every render mode.
+    env_id = f"cpsbench/{cpsbench.plant_info(plant)['id']}"
+    env = gym.make(env_id, backend=backend, render_mode="rgb_array").unwrapped
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        check_env(env, skip_render_check=True)
-    assert [str(w.message) for w in caught if BOX_ADVICE not in str(w.message)] == []
+        check_env(env)
+    # Gymnasium's CartPole-v1 declares unbounded velocities as ±inf, as cpsbench
+    # does, and check_env warns of them; any other warning is ours.
+    assert ours_only(caught) == []
+
+
+def ours_only(caught) -> list[str]:
+    """Warnings Gymnasium's own CartPole-v1 does not get (nor the Box advice)."""
+    theirs = gymnasium_cartpole_warnings()
+    return [str(w.message) for w in caught if str(w.message) not in theirs and BOX_ADVICE not in str(w.message)]
+
+
+def gymnasium_cartpole_warnings() -> set[str]:
+    """What check_env says of Gymnasium's own CartPole-v1."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(gym.make("CartPole-v1").unwrapped, skip_render_check=True)
+    return {str(w.message) for w in caught}
 
 
 @pytest.mark.parametrize("plant,backend", plants_and_backends())
@@ -62,8 +80,7 @@ def test_observations_stay_inside_the_space_under_random_actions(plant, backend)
 def test_gymnasium_make_passes_options_and_noise_widens_the_space():
     env = gym.make("cpsbench/CartPole-v1", sigma=0.05, horizon=20)
     assert env.unwrapped.horizon == 20
-    big = np.finfo(np.float32).max
-    assert np.all(env.observation_space.high == big), "σ > 0 can carry any reading past a bound"
+    assert np.all(env.observation_space.high == np.inf), "σ > 0 can carry any reading past a bound"
     plain = gym.make("cpsbench/CartPole-v1")
     assert plain.observation_space.high[0] == np.float32(4.8)
     obs, info = env.reset(seed=1)
@@ -142,7 +159,7 @@ def test_faults_disturbances_perturbations_and_levels_are_options():
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(biased, skip_render_check=True)
-    assert [str(w.message) for w in caught] == []
+    assert ours_only(caught) == []
 
 
 def test_reset_from_a_given_state():

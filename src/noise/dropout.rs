@@ -26,7 +26,8 @@ impl SensorDropout {
 impl SensorChannel for SensorDropout {
     fn reset(&mut self, seed: u64, y0: &mut [f64], _ctx: &SensorCtx<'_>) {
         self.rng = rng::stream(seed, "faults");
-        self.last.fill(0.0);
+        // Replaced, not appended: the buffer outlives episodes.
+        self.last.clear();
         self.last.extend_from_slice(y0);
     }
 
@@ -126,6 +127,21 @@ mod tests {
             let want = if dropped { last } else { t as f64 };
             assert_eq!(y[0], want);
             last = want;
+        }
+    }
+
+    #[test]
+    fn sensor_dropout_survives_many_episodes() {
+        // The held reading is replaced at every reset (it once grew by one
+        // observation per episode and panicked at the second episode's step).
+        let ctx = SensorCtx { t: 0, state: &[] };
+        let mut d = SensorDropout::new(1.0);
+        for episode in 0..4 {
+            let mut y0 = [episode as f64, 1.0];
+            d.reset(episode, &mut y0, &ctx);
+            let mut y = [9.0, 9.0];
+            d.apply(&mut y, &ctx);
+            assert_eq!(y, [episode as f64, 1.0]);
         }
     }
 

@@ -449,6 +449,8 @@ pub struct PlantModel {
     pub substeps: usize,
     /// Truncation horizon in steps.
     pub horizon: usize,
+    /// The return at which the task counts as solved, if it has one (`plant.reward_threshold`).
+    pub reward_threshold: Option<f64>,
     /// Name of the closed-form reference model, if any.
     pub reference: Option<String>,
     /// What counts as success in evaluation.

@@ -61,9 +61,8 @@ impl GifRecorder {
         let (w, h) = (self.renderer.width() as u16, self.renderer.height() as u16);
         let delay = self.delay;
         let result = self.renderer.draw(env).and_then(|rgb| {
-            let mut frame = indexed(w, h, rgb).unwrap_or_else(|| {
-                ::gif::Frame::from_rgb_speed(w, h, rgb, 10)
-            });
+            let mut frame =
+                indexed(w, h, rgb).unwrap_or_else(|| ::gif::Frame::from_rgb_speed(w, h, rgb, 10));
             frame.delay = delay;
             let enc = self.encoder.as_mut().expect("encoder until finish");
             enc.write_frame(&frame).map_err(anyhow::Error::from)

@@ -15,6 +15,10 @@
 //! for episode. Each sub-env owns all of its random streams and the threads
 //! only partition the sub-envs, so results never depend on the thread count.
 
+mod autoreset;
+
+pub use autoreset::Autoreset;
+
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -70,6 +74,14 @@ pub enum VecEnvError {
     /// `step` before the first `reset`.
     #[error("step called before reset")]
     NotReset,
+    /// Under [`Autoreset::Disabled`], a step of a sub-env whose episode ended.
+    #[error(
+        "sub-env {index}'s episode ended and autoreset is disabled: reset it first (reset_mask)"
+    )]
+    Ended {
+        /// The sub-env.
+        index: usize,
+    },
     /// A sub-env refused a call.
     #[error("sub-env {index}: {source}")]
     Env {
@@ -102,6 +114,10 @@ pub struct VecEnv {
     terminated: Vec<bool>,
     truncated: Vec<bool>,
     diverged: Vec<bool>,
+    /// How ended episodes restart, and (under `SameStep`) their final observations.
+    autoreset: Autoreset,
+    final_obs: Vec<f64>,
+    ended_now: Vec<bool>,
 }
 
 /// One thread's share of a call: its first chunk index, its slots, their
@@ -197,6 +213,9 @@ impl VecEnv {
             terminated: vec![false; n],
             truncated: vec![false; n],
             diverged: vec![false; n],
+            autoreset: Autoreset::NextStep,
+            final_obs: vec![0.0; n * obs_dim],
+            ended_now: vec![false; n],
         })
     }
 
@@ -244,6 +263,7 @@ impl VecEnv {
             }
         }
         self.run(|_, _| Ok(None))?;
+        self.ended_now.fill(false);
         self.reset_done = true;
         Ok(&self.obs)
     }
@@ -279,6 +299,7 @@ impl VecEnv {
                 num_actions,
             });
         }
+        self.check_not_ended()?;
         self.run(|slot, i| {
             if slot.ended {
                 return Ok(None);
@@ -286,7 +307,9 @@ impl VecEnv {
             let r = slot.env.begin(actions[i] as usize);
             r.map(Some)
                 .map_err(|source| VecEnvError::Env { index: i, source })
-        })
+        })?;
+        self.same_step_resets();
+        Ok(())
     }
 
     /// [`VecEnv::step`] for a continuous plant: `commands` is `[len × dims]`
@@ -308,6 +331,7 @@ impl VecEnv {
         if let Some(index) = commands.iter().position(|u| u.is_nan()) {
             return Err(VecEnvError::Command { index });
         }
+        self.check_not_ended()?;
         self.run(|slot, i| {
             if slot.ended {
                 return Ok(None);
@@ -315,7 +339,9 @@ impl VecEnv {
             let r = slot.env.begin_levels(&commands[i * dims..(i + 1) * dims]);
             r.map(Some)
                 .map_err(|source| VecEnvError::Env { index: i, source })
-        })
+        })?;
+        self.same_step_resets();
+        Ok(())
     }
 
     /// Observations of the last call, `[len × obs_dim]` row-major.

@@ -36,6 +36,10 @@ pub struct PlantSection {
     pub substeps: Spanned<usize>,
     /// Truncation horizon in steps.
     pub horizon: Spanned<usize>,
+    /// The return at which the task counts as solved (Gymnasium's
+    /// `reward_threshold`: 475 for CartPole-v1), if the task has one.
+    #[serde(default)]
+    pub reward_threshold: Option<Spanned<f64>>,
     /// Name of a closed-form reference model of the same plant (`--backend reference`).
     #[serde(default)]
     pub reference: Option<String>,

@@ -27,6 +27,20 @@ struct Ctx<'a> {
 }
 
 impl Ctx<'_> {
+    /// `plant.reward_threshold`: a finite return, if given.
+    fn reward_threshold(&self, p: &PlantSection) -> Result<Option<f64>, SpecError> {
+        match &p.reward_threshold {
+            Some(t) if !t.get_ref().is_finite() => Err(self.err(
+                t.span(),
+                format!(
+                    "field `plant.reward_threshold` must be a finite return, got {}",
+                    t.get_ref()
+                ),
+            )),
+            t => Ok(t.as_ref().map(|t| *t.get_ref())),
+        }
+    }
+
     /// An error at the line of a span.
     fn err(&self, span: Range<usize>, message: impl Into<String>) -> SpecError {
         self.at_line(line_of(self.text, span.start), message)
@@ -115,6 +129,7 @@ pub(super) fn validate(f: &PlantFile, source: &str, text: &str) -> Result<PlantM
         dt,
         substeps,
         horizon,
+        reward_threshold: cx.reward_threshold(p)?,
         reference: p.reference.clone(),
         success: p.success,
         bodies,
