@@ -52,6 +52,7 @@ pub mod names;
 pub mod noise;
 pub mod plant;
 pub mod policy;
+pub mod protocol;
 pub mod record;
 pub mod render;
 pub mod report;

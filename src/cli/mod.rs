@@ -12,6 +12,7 @@ mod errors;
 mod eval;
 mod matrix;
 mod plants;
+mod protocol;
 mod replay;
 mod rollout;
 mod train;
@@ -40,6 +41,8 @@ pub enum Command {
     Plants(plants::PlantsArgs),
     /// List the quantum-device noise models, or print one device's calibration, derived noise and source.
     Devices(devices::DevicesArgs),
+    /// Print the evaluation protocol and its fixed reference scores (random, best classical), or recompute them.
+    Protocol(protocol::ProtocolArgs),
     /// Run episodes of a fixed controller on a plant and summarise (optionally dump every step to CSV).
     Rollout(rollout::RolloutArgs),
     /// Draw episodes of a controller or policy on a plant as an animated GIF (`rollout --gif`).
@@ -233,6 +236,7 @@ fn run(cli: Cli, given: &[String]) -> i32 {
     let result = match cli.command {
         Command::Plants(a) => plants::run(a),
         Command::Devices(a) => devices::run(a),
+        Command::Protocol(a) => protocol::run(a),
         Command::Rollout(a) => rollout::run(a),
         Command::Render(a) => rollout::run_render(a),
         Command::Train(a) => train::run(*a, given),

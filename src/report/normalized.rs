@@ -28,6 +28,7 @@ use super::stats::{self, Bootstrap, Interval};
 use super::tables::{per_seed, table1_sigma};
 use crate::episode::{NoObserver, RandomActor, Start, run_episode};
 use crate::eval::{self, EvalSetup, eval_episode_seed};
+use crate::noise::NoiseConfig;
 use crate::plant::{Backend, Env, PlantSpec, spec};
 use crate::rng;
 
@@ -40,6 +41,10 @@ pub struct Anchors {
     pub random: f64,
     /// Mean return of the best classical controller (`None`: the plant has none).
     pub classical: Option<(String, f64)>,
+    /// The anchors are the committed reference scores of the protocol
+    /// ([`crate::protocol`]); false: computed by the same protocol, for a
+    /// plant (or plant file version, or backend) the file does not hold.
+    pub fixed: bool,
 }
 
 impl Anchors {
@@ -72,13 +77,24 @@ pub struct Normalized {
 /// the anchors do not depend on either (`cpsbench report` spent ~70% of its
 /// time here one episode at a time).
 pub fn anchors(plant: &str, backend: Backend, episodes: usize) -> anyhow::Result<Anchors> {
+    anchors_under(plant, backend, &NoiseConfig::default(), episodes)
+}
+
+/// [`anchors`] under `noise` (a difficulty level, say) instead of the plant as
+/// its file gives it.
+pub fn anchors_under(
+    plant: &str,
+    backend: Backend,
+    noise: &NoiseConfig,
+    episodes: usize,
+) -> anyhow::Result<Anchors> {
     let spec = Arc::new(spec::resolve(plant)?);
     let name = spec.model().name.clone();
     let (random, controllers) = std::thread::scope(|scope| {
-        let random = scope.spawn(|| random_return(&spec, backend, episodes));
+        let random = scope.spawn(|| random_return(&spec, backend, noise, episodes));
         let controllers: Vec<_> = crate::control::CONTROLLERS
             .iter()
-            .map(|&c| scope.spawn(|| controller_return(c, &spec, backend, episodes)))
+            .map(|&c| scope.spawn(|| controller_return(c, &spec, backend, noise, episodes)))
             .collect();
         let controllers: Vec<anyhow::Result<Option<f64>>> =
             controllers.into_iter().map(join).collect();
@@ -97,7 +113,26 @@ pub fn anchors(plant: &str, backend: Backend, episodes: usize) -> anyhow::Result
         plant: name,
         random,
         classical,
+        fixed: false,
     })
+}
+
+/// The anchors every normalised score of `plant` uses: the protocol's
+/// committed reference scores when they are for this plant file and
+/// `backend` is rapier, else computed by the protocol (same episodes, seeds
+/// and controllers), so a score never depends on the matrix it came from.
+pub fn protocol_anchors(plant: &str, backend: Backend) -> anyhow::Result<Anchors> {
+    if backend == Backend::Rapier
+        && let Some(r) = crate::protocol::reference(plant, "none")?
+    {
+        return Ok(Anchors {
+            plant: r.plant,
+            random: r.random,
+            classical: r.classical.zip(r.classical_return),
+            fixed: true,
+        });
+    }
+    anchors(plant, backend, crate::protocol::EPISODES)
 }
 
 /// The thread's result; its panic, if it panicked, goes on in the caller.
@@ -106,8 +141,13 @@ fn join<T>(h: std::thread::ScopedJoinHandle<'_, T>) -> T {
 }
 
 /// Mean return of uniformly random actions over the evaluation episode seeds.
-fn random_return(spec: &Arc<PlantSpec>, backend: Backend, episodes: usize) -> anyhow::Result<f64> {
-    let mut env = Env::new(spec.clone(), backend, &Default::default())?;
+fn random_return(
+    spec: &Arc<PlantSpec>,
+    backend: Backend,
+    noise: &NoiseConfig,
+    episodes: usize,
+) -> anyhow::Result<f64> {
+    let mut env = Env::new(spec.clone(), backend, noise)?;
     let mut total = 0.0;
     for e in 0..episodes {
         let s = eval_episode_seed(0, 0, e);
@@ -123,6 +163,7 @@ fn controller_return(
     name: &str,
     spec: &Arc<PlantSpec>,
     backend: Backend,
+    noise: &NoiseConfig,
     episodes: usize,
 ) -> anyhow::Result<Option<f64>> {
     let Ok(mut c) = crate::control::build(name, spec, backend) else {
@@ -131,7 +172,7 @@ fn controller_return(
     let setup = EvalSetup {
         spec: spec.clone(),
         backend,
-        base_noise: Default::default(),
+        base_noise: noise.clone(),
         sigma: 0.0,
         sigma_index: 0,
         seed: 0,
@@ -147,7 +188,6 @@ fn controller_return(
 /// The normalised scores of every agent of `study`.
 pub fn normalized(study: &Study) -> anyhow::Result<Normalized> {
     let sigma = table1_sigma(study);
-    let episodes = study.meta.eval_episodes.max(1);
     let mut anchors_all = Vec::new();
     let mut agents: Vec<(String, AgentScores)> = Vec::new();
     for plant in &study.plants {
@@ -156,7 +196,7 @@ pub fn normalized(study: &Study) -> anyhow::Result<Normalized> {
             .first()
             .and_then(|s| study.meta.agents.get(&s.agent))
             .map_or(Backend::default(), |c| c.backend);
-        let a = anchors(&plant.source, backend, episodes)?;
+        let a = protocol_anchors(&plant.source, backend)?;
         for se in &plant.series {
             let scores: Vec<f64> = per_seed(se, sigma, |r| r.mean_return)
                 .into_iter()
@@ -207,19 +247,30 @@ pub fn section(n: &Normalized, study: &Study, stem: &str) -> String {
     let _ = writeln!(s, "\n## Normalised scores across plants\n");
     let _ = writeln!(
         s,
-        "Score = (R − R_random) / (R_classical − R_random) on each training seed's σ = {} mean return: 0 is the uniformly random policy, 1 the best classical controller of the plant (greedy), both computed by this report over {} evaluation episodes. Across plants: IQM with a 95% stratified-bootstrap interval (plants as strata).\n",
+        "Score = (R − R_random) / (R_classical − R_random) on each training seed's σ = {} mean return: 0 is the uniformly random policy, 1 the best classical controller of the plant (greedy). The anchors are the fixed reference scores of evaluation protocol v{} (`cpsbench protocol`; {} episodes, evaluation seed 0, σ = 0, `{}`), so a score does not depend on which agents or how many evaluation episodes this matrix has. Across plants: IQM with a 95% stratified-bootstrap interval (plants as strata).\n",
         super::fmt_sigma(table1_sigma(study)),
-        study.meta.eval_episodes
+        crate::protocol::VERSION,
+        crate::protocol::EPISODES,
+        crate::protocol::FILE,
     );
-    let _ = writeln!(s, "| plant | random | best classical | scale |");
-    let _ = writeln!(s, "|---|---|---|---|");
+    let _ = writeln!(s, "| plant | random | best classical | scale | anchors |");
+    let _ = writeln!(s, "|---|---|---|---|---|");
     for a in &n.anchors {
         let (cls, scale) = match &a.classical {
             Some((name, r)) if a.normalise(*r).is_some() => (format!("{r:.2} ({name})"), "yes"),
             Some((name, r)) => (format!("{r:.2} ({name})"), "no: not above random"),
             None => ("—".to_string(), "no classical controller"),
         };
-        let _ = writeln!(s, "| {} | {:.2} | {cls} | {scale} |", a.plant, a.random);
+        let source = if a.fixed {
+            "reference"
+        } else {
+            "computed (not in the reference file)"
+        };
+        let _ = writeln!(
+            s,
+            "| {} | {:.2} | {cls} | {scale} | {source} |",
+            a.plant, a.random
+        );
     }
     let plants: Vec<&str> = n
         .anchors
@@ -311,7 +362,8 @@ mod tests {
             let got = a.classical.map(|(n, r)| (n, r.to_bits()));
             assert_eq!(got, want, "{plant}");
             assert!(want.is_some(), "{plant} has a controller anchor");
-            let random = random_return(&spec, Backend::Rapier, episodes).unwrap();
+            let random =
+                random_return(&spec, Backend::Rapier, &NoiseConfig::default(), episodes).unwrap();
             assert_eq!(a.random.to_bits(), random.to_bits(), "{plant}");
         }
     }
