@@ -16,19 +16,24 @@ import gymnasium
 from . import _native
 from ._native import __version__, builtin_plants, episode_seed, plant_info
 from .env import CpsbenchEnv, InvalidAction, make
+from .score import Evaluation, evaluate, matrix_eval_seed, score
 from .vector import CpsbenchVectorEnv, make_vec
 
 __all__ = [
     "CpsbenchEnv",
     "CpsbenchVectorEnv",
+    "Evaluation",
     "InvalidAction",
     "__version__",
     "builtin_plants",
     "episode_seed",
+    "evaluate",
     "ids",
     "make",
     "make_vec",
+    "matrix_eval_seed",
     "plant_info",
+    "score",
 ]
 
 

@@ -35,24 +35,10 @@ except ImportError as e:  # pragma: no cover - exercised without the extra
         'cpsbench.sb3 needs Stable-Baselines3: pip install "cpsbench[sb3]" (or stable-baselines3)'
     ) from e
 
-from . import ids
+from ._ids import plant_of
 from .vector import CpsbenchVectorEnv
 
 __all__ = ["CpsbenchSB3VecEnv", "make_vec_env", "plant_of"]
-
-
-def plant_of(id_or_plant: str | PathLike) -> str:
-    """The plant of a Gymnasium id (``cpsbench/CartPole-v1``, or ``CartPole-v1``),
-    a plant name or a plant ``.toml`` path (returned as given)."""
-    name = str(id_or_plant)
-    known = ids()
-    if name in known:
-        return known[name]
-    if f"cpsbench/{name}" in known:
-        return known[f"cpsbench/{name}"]
-    if name.startswith("cpsbench/"):
-        raise ValueError(f"{name} is not a cpsbench id; the ids are {', '.join(sorted(known))}")
-    return name
 
 
 class CpsbenchSB3VecEnv(VecEnv):

@@ -11,6 +11,7 @@ mod env;
 mod guard;
 mod memory;
 mod render;
+mod score;
 mod vector;
 
 use std::sync::Arc;
@@ -205,5 +206,10 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<env::NativeEnv>()?;
     m.add_class::<vector::NativeVecEnv>()?;
     m.add_class::<render::NativeRenderer>()?;
+    m.add_function(wrap_pyfunction!(score::evaluate_protocol, m)?)?;
+    m.add_function(wrap_pyfunction!(score::reference, m)?)?;
+    m.add_function(wrap_pyfunction!(score::matrix_eval_seed, m)?)?;
+    m.add("PROTOCOL_VERSION", cpsbench::protocol::VERSION)?;
+    m.add("PROTOCOL_EPISODES", cpsbench::protocol::EPISODES)?;
     Ok(())
 }

@@ -127,3 +127,18 @@ def test_example_sb3_ppo_runs_both_paths():
 def test_example_cleanrl_ppo_runs():
     out = _example("cleanrl_ppo.py", "--steps", "4096", "--envs", "4", "--rollout", "128")
     assert "episodes" in out and "mean return" in out, out
+
+
+def test_sb3s_vec_video_recorder_records_cpsbench_frames(tmp_path):
+    pytest.importorskip("moviepy")
+    from stable_baselines3.common.vec_env import VecVideoRecorder
+
+    venv = DummyVecEnv([lambda: gym.make("cpsbench/CartPole-v1", render_mode="rgb_array")] * 2)
+    rec = VecVideoRecorder(venv, str(tmp_path), record_video_trigger=lambda step: step == 0, video_length=20)
+    rec.seed(0)
+    rec.reset()
+    for _ in range(25):
+        rec.step(np.array([venv.action_space.sample() for _ in range(2)]))
+    rec.close()
+    videos = list(tmp_path.glob("*.mp4"))
+    assert videos and videos[0].stat().st_size > 1000, videos
