@@ -162,7 +162,9 @@ def main() -> None:
             )
     if a.ppo_steps > 0 and "cpsbench SB3 adapter" in table:
         paths = ["cpsbench SB3 adapter", "SB3 DummyVecEnv (cpsbench)", "SB3 DummyVecEnv (gymnasium)"]
-        ppo = {p: ppo_steps_per_second(p, a.ppo_envs, a.ppo_steps, threads) for p in paths}
+        # One stepping thread: torch uses the cores, and a second stepping thread competes with it
+        # (measured: 1,335 steps/s with 2 threads against 1,719 with 1 on this 2-core machine).
+        ppo = {p: ppo_steps_per_second(p, a.ppo_envs, a.ppo_steps, 1) for p in paths}
         for p, v in ppo.items():
             print(f"{'SB3 PPO on ' + p:>40}  {v:>10,.0f} steps/s", flush=True)
         lines += [

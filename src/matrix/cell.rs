@@ -88,13 +88,9 @@ fn run_onnx_cell(
     out: &Path,
 ) -> anyhow::Result<(CellResult, f64, f64)> {
     let bytes = crate::policy::onnx::read_model(model)?;
-    let policy = OnnxPolicy::from_bytes(
-        &bytes,
-        model,
-        spec.name(),
-        spec.obs_dim(),
-        spec.num_actions(),
-    )?;
+    // The plant's action width and output contract: a continuous plant's
+    // model outputs commands (`num_actions()` is 0 there).
+    let policy = OnnxPolicy::from_bytes_for(&bytes, model, spec)?;
     let weights = policy.num_weights();
     run_evaluated_cell(
         m,

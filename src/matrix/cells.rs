@@ -51,16 +51,51 @@ pub struct OnnxAgent {
     /// The model file, resolved against the matrix file's folder.
     pub path: PathBuf,
     /// FNV-1a (hex) of the model file when the matrix was read, so a resumed
-    /// run never mixes cells of two different models.
+    /// run never mixes cells of two different models (a template: of all its files).
     pub fnv1a: String,
+    /// A templated path (`models/{plant}/ppo_s{seed}.onnx`): the file of each
+    /// `plant/seed` (plant name, training seed), resolved when the matrix was read.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub files: BTreeMap<String, PathBuf>,
 }
+
+impl OnnxAgent {
+    /// The model a cell of `plant` (its name) and training `seed` evaluates.
+    pub fn path_for(&self, plant: &str, seed: u64) -> PathBuf {
+        self.files
+            .get(&format!("{plant}/{seed}"))
+            .cloned()
+            .unwrap_or_else(|| self.path.clone())
+    }
+
+    /// Every model file and the plant name it is for (`None`: every plant).
+    pub fn models(&self) -> Vec<(Option<&str>, &Path)> {
+        if self.files.is_empty() {
+            return vec![(None, self.path.as_path())];
+        }
+        self.files
+            .iter()
+            .map(|(k, p)| (k.rsplit_once('/').map(|(plant, _)| plant), p.as_path()))
+            .collect()
+    }
+}
+
+/// The placeholders an ONNX path may hold.
+const ONNX_PLACEHOLDERS: [&str; 2] = ["{plant}", "{seed}"];
 
 /// The keys an ONNX agent's table may hold: it has no training options.
 const ONNX_AGENT_KEYS: [&str; 1] = ["backend"];
 
 /// The [`OnnxAgent`] of `[[agents]]` table `t` (its `onnx` entry already
 /// taken out) in matrix file `source`.
-fn onnx_agent(name: &str, onnx: &str, t: &toml::Table, source: &str) -> anyhow::Result<OnnxAgent> {
+fn onnx_agent(
+    name: &str,
+    onnx: &str,
+    t: &toml::Table,
+    source: &str,
+    plants: &[String],
+    seeds: &[u64],
+) -> anyhow::Result<OnnxAgent> {
     if let Some(k) = t.keys().find(|k| !ONNX_AGENT_KEYS.contains(&k.as_str())) {
         anyhow::bail!(
             "agent `{name}` evaluates the ONNX model {onnx} and is not trained: `{k}` does not apply (an ONNX agent may set only {})",
@@ -69,12 +104,55 @@ fn onnx_agent(name: &str, onnx: &str, t: &toml::Table, source: &str) -> anyhow::
     }
     let dir = Path::new(source).parent().unwrap_or(Path::new(""));
     let path = dir.join(onnx);
-    let bytes = crate::policy::onnx::read_model(&path)
-        .map_err(|e| anyhow::anyhow!("agent `{name}`: {e:#}"))?;
-    let path = path.canonicalize().unwrap_or(path);
+    let stripped = ONNX_PLACEHOLDERS
+        .iter()
+        .fold(onnx.to_string(), |s, p| s.replace(p, ""));
+    if stripped.contains('{') || stripped.contains('}') {
+        anyhow::bail!(
+            "agent `{name}`: onnx path {onnx:?} has a placeholder other than {}",
+            ONNX_PLACEHOLDERS.join(" and ")
+        );
+    }
+    if stripped == onnx {
+        let bytes = crate::policy::onnx::read_model(&path)
+            .map_err(|e| anyhow::anyhow!("agent `{name}`: {e:#}"))?;
+        let path = path.canonicalize().unwrap_or(path);
+        return Ok(OnnxAgent {
+            path,
+            fnv1a: crate::results::hex_hash(&bytes),
+            files: BTreeMap::new(),
+        });
+    }
+    // A template: one file per plant and training seed, every one present.
+    let mut files = BTreeMap::new();
+    let (mut missing, mut hashes) = (Vec::new(), String::new());
+    for plant in plants {
+        for seed in seeds {
+            let f = dir.join(
+                onnx.replace("{plant}", plant)
+                    .replace("{seed}", &seed.to_string()),
+            );
+            match crate::policy::onnx::read_model(&f) {
+                Ok(bytes) => {
+                    hashes.push_str(&crate::results::hex_hash(&bytes));
+                    files.insert(format!("{plant}/{seed}"), f.canonicalize().unwrap_or(f));
+                }
+                Err(e) => missing.push(format!("{} ({e:#})", f.display())),
+            }
+        }
+    }
+    if !missing.is_empty() {
+        anyhow::bail!(
+            "agent `{name}`: onnx template {onnx:?} needs a model per plant and seed; {} of {} cannot be read:\n  {}",
+            missing.len(),
+            plants.len() * seeds.len(),
+            missing.join("\n  ")
+        );
+    }
     Ok(OnnxAgent {
         path,
-        fnv1a: crate::results::hex_hash(&bytes),
+        fnv1a: crate::results::hex_hash(hashes.as_bytes()),
+        files,
     })
 }
 
@@ -106,6 +184,13 @@ pub(super) fn resolve_agents(
     };
     let mut onnx = BTreeMap::new();
     let mut controllers = BTreeMap::new();
+    // Plant names, for `{plant}` in templated ONNX paths (a plant may be given as a file).
+    let plant_names: Vec<String> = m
+        .plants
+        .iter()
+        .map(|p| spec::resolve(p).map(|s| s.name().to_string()))
+        .collect::<anyhow::Result<_>>()
+        .map_err(|e| bad(format!("{e:#}")))?;
     // A controller is not trained: each cell's config records no episodes (below).
     let untrained =
         |name: &str, t: &toml::Table| Layer::from_toml(format!("agents.{name} in {source}"), t);
@@ -166,7 +251,8 @@ pub(super) fn resolve_agents(
         }
         match t.remove("onnx") {
             Some(toml::Value::String(path)) => {
-                let a = onnx_agent(&name, &path, &t, source).map_err(|e| bad(format!("{e:#}")))?;
+                let a = onnx_agent(&name, &path, &t, source, &plant_names, &m.seeds)
+                    .map_err(|e| bad(format!("{e:#}")))?;
                 onnx.insert(name.clone(), a);
                 layers.push(Layer::from_toml(format!("agents.{name} in {source}"), &t));
                 add(name, layers)?;
@@ -215,7 +301,7 @@ impl Matrix {
                     .agent_layers
                     .get(a)
                     .ok_or_else(|| anyhow::anyhow!("agent `{a}` has no definition"))?;
-                let onnx = self.onnx_agents.get(a).map(|o| o.path.clone());
+                let onnx = self.onnx_agents.get(a);
                 let controller = self.controller_agents.get(a).cloned();
                 // A controller without settings for this plant has no cells here.
                 if self
@@ -232,6 +318,8 @@ impl Matrix {
                     &self.train_noise[..]
                 };
                 for seed in &self.seeds {
+                    // A templated model: this plant's and training seed's file.
+                    let onnx = onnx.map(|o| o.path_for(s.name(), *seed));
                     for n in levels {
                         let key = format!("{}__{a}__s{seed}__n{n}", s.name());
                         // Built from checked names; checked again because it is a folder.

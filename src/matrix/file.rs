@@ -339,9 +339,11 @@ impl Matrix {
         let agents = super::cells::resolve_agents(m, &f.agents, source)?;
         // An ONNX model that does not fit a plant is refused now, not cell by cell.
         for (name, a) in &agents.onnx {
-            for s in &specs {
-                OnnxPolicy::load_for(&a.path, s)
-                    .map_err(|e| bad(format!("agent `{name}`: {e:#}")))?;
+            for (plant, model) in a.models() {
+                for s in specs.iter().filter(|s| plant.is_none_or(|p| p == s.name())) {
+                    OnnxPolicy::load_for(model, s)
+                        .map_err(|e| bad(format!("agent `{name}`: {e:#}")))?;
+                }
             }
         }
         // A controller runs on the plants that declare its settings; one

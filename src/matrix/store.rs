@@ -244,6 +244,9 @@ pub(super) fn same_matrix(a: &Matrix, b: &Matrix) -> bool {
         }
         for o in m.onnx_agents.values_mut() {
             o.path = PathBuf::new();
+            for f in o.files.values_mut() {
+                *f = PathBuf::new();
+            }
         }
         m
     };

@@ -143,7 +143,23 @@ impl OnnxPolicy {
     /// `cpsbench.output = "actions"`, or no entry); on a discrete one, logits
     /// or probabilities.
     pub fn load_for(path: &Path, spec: &crate::plant::PlantSpec) -> anyhow::Result<Self> {
-        let mut p = Self::load(path, spec.name(), spec.obs_dim(), spec.action_width())?;
+        let bytes = read_model(path)?;
+        Self::from_bytes_for(&bytes, path, spec)
+    }
+
+    /// [`OnnxPolicy::load_for`] from the file's bytes; `path` names it in messages.
+    pub fn from_bytes_for(
+        bytes: &[u8],
+        path: &Path,
+        spec: &crate::plant::PlantSpec,
+    ) -> anyhow::Result<Self> {
+        let mut p = Self::from_bytes(
+            bytes,
+            path,
+            spec.name(),
+            spec.obs_dim(),
+            spec.action_width(),
+        )?;
         match (spec.is_continuous(), p.mode) {
             (true, OutputMode::Probs) => anyhow::bail!(
                 "ONNX model {}: its output is marked as probabilities, but plant `{}` takes continuous commands ({}); mark it `cpsbench.output = \"actions\"`",
