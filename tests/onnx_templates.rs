@@ -112,13 +112,23 @@ fn a_continuous_onnx_agent_runs_in_a_matrix_as_eval_runs_it() {
     let out = d.path().join("out");
     let o = matrix_cmd(&f, &out, &[]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let rows = std::fs::read_to_string(out.join("cells/pendulum-continuous__torch__s0__n0/eval_episodes.csv"))
-        .unwrap();
+    let rows = std::fs::read_to_string(
+        out.join("cells/pendulum-continuous__torch__s0__n0/eval_episodes.csv"),
+    )
+    .unwrap();
     assert_eq!(rows.lines().count(), 4, "{rows}");
     // `cpsbench eval` of the same model runs too.
     let o = cpsbench(&[
-        "eval", "--policy", model.to_str().unwrap(), "--plant", "pendulum-continuous",
-        "--episodes", "3", "--noise", "0", "--greedy",
+        "eval",
+        "--policy",
+        model.to_str().unwrap(),
+        "--plant",
+        "pendulum-continuous",
+        "--episodes",
+        "3",
+        "--noise",
+        "0",
+        "--greedy",
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
 }

@@ -15,6 +15,7 @@ mod plants;
 mod protocol;
 mod replay;
 mod rollout;
+mod score;
 mod train;
 mod values;
 
@@ -43,6 +44,8 @@ pub enum Command {
     Devices(devices::DevicesArgs),
     /// Print the evaluation protocol and its fixed reference scores (random, best classical), or recompute them.
     Protocol(protocol::ProtocolArgs),
+    /// Score a folder of outside ONNX models (DIR/<plant>/<agent>_s<seed>.onnx) by the protocol.
+    Score(score::ScoreArgs),
     /// Run episodes of a fixed controller on a plant and summarise (optionally dump every step to CSV).
     Rollout(rollout::RolloutArgs),
     /// Draw episodes of a controller or policy on a plant as an animated GIF (`rollout --gif`).
@@ -237,6 +240,7 @@ fn run(cli: Cli, given: &[String]) -> i32 {
         Command::Plants(a) => plants::run(a),
         Command::Devices(a) => devices::run(a),
         Command::Protocol(a) => protocol::run(a),
+        Command::Score(a) => score::run(a),
         Command::Rollout(a) => rollout::run(a),
         Command::Render(a) => rollout::run_render(a),
         Command::Train(a) => train::run(*a, given),
