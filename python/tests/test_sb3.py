@@ -142,3 +142,27 @@ def test_sb3s_vec_video_recorder_records_cpsbench_frames(tmp_path):
     rec.close()
     videos = list(tmp_path.glob("*.mp4"))
     assert videos and videos[0].stat().st_size > 1000, videos
+
+
+def test_example_sb3_baselines_trains_exports_and_scores(tmp_path, cpsbench_bin):
+    pytest.importorskip("onnx")
+    import os
+
+    out = tmp_path / "sb3"
+    args = ["--out", str(out), "--budget", "0.01", "--plants", "cartpole", "--seeds", "0,1", "--algos", "ppo,dqn"]
+    r = subprocess.run(
+        [sys.executable, str(REPO / "examples" / "python" / "sb3_baselines.py"), *args],
+        capture_output=True, text=True, timeout=600, env={**os.environ, "CPSBENCH_BIN": str(cpsbench_bin)},
+    )
+    assert r.returncode == 0, r.stderr
+    models = sorted(p.name for p in (out / "models" / "cartpole").iterdir())
+    assert models == ["dqn_s0.onnx", "dqn_s1.onnx", "ppo_s0.onnx", "ppo_s1.onnx"]
+    table = (out / "table.md").read_text()
+    assert "| ppo |" in table and "| dqn |" in table and "level hard" in table, table
+    # Resumable: a second run trains nothing and scores again.
+    r = subprocess.run(
+        [sys.executable, str(REPO / "examples" / "python" / "sb3_baselines.py"), *args],
+        capture_output=True, text=True, timeout=600, env={**os.environ, "CPSBENCH_BIN": str(cpsbench_bin)},
+    )
+    assert r.returncode == 0 and " steps in " not in r.stdout, r.stdout
+    assert len((out / "train.csv").read_text().splitlines()) == 5
