@@ -111,7 +111,13 @@ impl Batch {
             violated: v.violated(),
             steps: v.steps().into_iter().map(|t| t as u64).collect(),
             seeds: v.episode_seeds(),
-            final_obs: v.final_obs().0.iter().map(|&y| y as f32).collect(),
+            // Final observations only in a call where an episode ended (SAME_STEP):
+            // otherwise an empty [0 × obs_dim] array, not a copy per step.
+            final_obs: if v.final_obs().1.iter().any(|e| *e) {
+                v.final_obs().0.iter().map(|&y| y as f32).collect()
+            } else {
+                Vec::new()
+            },
             ended_now: v.final_obs().1.to_vec(),
         })
     }
@@ -128,7 +134,15 @@ impl Batch {
             self.violated.into_pyarray(py),
             self.steps.into_pyarray(py),
             self.seeds.into_pyarray(py),
-            matrix(py, self.rows, self.final_obs)?,
+            matrix(
+                py,
+                if self.final_obs.is_empty() {
+                    0
+                } else {
+                    self.rows
+                },
+                self.final_obs,
+            )?,
             self.ended_now.into_pyarray(py),
         ))
     }
