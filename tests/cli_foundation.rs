@@ -205,6 +205,11 @@ fn broken_plant_files_name_file_line_and_field() {
             "field `child` of joint `hinge` refers to body `pol`",
         ),
         ("empty_actions.toml", ":", "the action set is empty"),
+        (
+            "nan_reward_threshold.toml",
+            ":60:",
+            "field `plant.reward_threshold` must be a finite number, got nan",
+        ),
         ("syntax_error.toml", ":13:", ""),
     ];
     for (file, line, msg) in cases {
