@@ -163,3 +163,20 @@ pub fn to_text(r: &References) -> anyhow::Result<String> {
     s.push_str(&toml::to_string(r)?);
     Ok(s)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The text people read states the numbers the code uses.
+    #[test]
+    fn the_text_states_the_version_and_episodes() {
+        assert!(TEXT.starts_with(&format!(
+            "cpsbench evaluation protocol, version {VERSION}\n"
+        )));
+        assert!(TEXT.contains(&format!("Episodes: {EPISODES} per condition")));
+        for level in LEVELS.iter().filter(|l| **l != "none") {
+            assert!(TEXT.contains(&format!("`{level}` level")), "{level}");
+        }
+    }
+}

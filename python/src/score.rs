@@ -210,15 +210,14 @@ pub fn evaluate_protocol<'py>(
 #[pyfunction]
 pub fn reference(plant: &str, level: &str) -> PyResult<(f64, Option<String>, Option<f64>, bool)> {
     guarded("reference", || {
-        let fixed = cpsbench::protocol::reference(plant, level).map_err(crate::value_error)?;
-        let (r, was_fixed) = match fixed {
-            Some(r) => (r, true),
-            None => (
-                cpsbench::protocol::compute(plant, level).map_err(crate::value_error)?,
-                false,
-            ),
-        };
-        Ok((r.random, r.classical, r.classical_return, was_fixed))
+        let a = cpsbench::report::normalized::protocol_anchors_at(
+            plant,
+            cpsbench::plant::Backend::Rapier,
+            level,
+        )
+        .map_err(crate::value_error)?;
+        let (name, ret) = a.classical.unzip();
+        Ok((a.random, name, ret, a.fixed))
     })
 }
 

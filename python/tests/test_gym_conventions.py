@@ -186,7 +186,6 @@ def _run(env, actions):
 def test_copies_continue_exactly_as_the_original(plant, options, how):
     env = cpsbench.make(plant, **options)
     env.reset(seed=11)
-    rng = np.random.default_rng(0)
     for _ in range(9):
         _, _, term, trunc, _ = env.step(env.action_space.sample())
         if term or trunc:
@@ -194,7 +193,6 @@ def test_copies_continue_exactly_as_the_original(plant, options, how):
     twin = pickle.loads(pickle.dumps(env)) if how == "pickle" else copy.deepcopy(env)
     actions = [env.action_space.sample() for _ in range(80)]
     assert _run(env, actions) == _run(twin, actions), "the copy diverged from the original"
-    del rng
 
 
 def test_a_copy_of_a_fresh_or_closed_env_and_a_recording_env(tmp_path):

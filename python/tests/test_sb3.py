@@ -29,16 +29,21 @@ def test_ppo_from_a_string_id_and_from_sb3s_make_vec_env():
     PPO("MlpPolicy", venv, n_steps=32, device="cpu").learn(256)
 
 
-@pytest.mark.parametrize("plant", cpsbench.builtin_plants())
-def test_sb3s_check_env_is_clean(plant):
+def _sb3_warnings(env) -> set[str]:
     import warnings
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        check_env(cpsbench.make(plant), warn=True)
-    # SB3 warns of unbounded Boxes only for Gymnasium's own envs too.
-    bad = [str(w.message) for w in caught if "Box" not in str(w.message) and "symmetric" not in str(w.message)]
-    assert bad == []
+        check_env(env, warn=True)
+    return {str(w.message) for w in caught}
+
+
+@pytest.mark.parametrize("plant", cpsbench.builtin_plants())
+def test_sb3s_check_env_warns_no_more_than_for_gymnasiums_own_envs(plant):
+    # SB3 says nothing of Gymnasium's CartPole-v1 and recommends a [-1, 1] box for
+    # its Pendulum-v1: a cpsbench plant may get those warnings and no other.
+    theirs = _sb3_warnings(gym.make("CartPole-v1").unwrapped) | _sb3_warnings(gym.make("Pendulum-v1").unwrapped)
+    assert _sb3_warnings(cpsbench.make(plant)) - theirs == set()
 
 
 def _trace(venv: VecEnv, steps: int, seed: int):

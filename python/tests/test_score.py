@@ -101,4 +101,4 @@ def test_score_across_plants_uses_the_iqm():
     s = cpsbench.score("lqr", plants=["cartpole", "double-cartpole"], episodes=100)
     assert set(s["per_plant"]) == {"cartpole", "double-cartpole"}
     assert s["iqm"] == pytest.approx(1.0)
-    assert cpsbench.score.__module__ == "cpsbench.score" or callable(cpsbench.score)
+    assert s["per_plant"]["cartpole"].reference[3], "cartpole's anchors are the committed ones"

@@ -13,7 +13,7 @@ use cpsbench::eval::{EvalSetup, evaluate};
 use cpsbench::noise::NoiseConfig;
 use cpsbench::plant::{Backend, spec};
 use cpsbench::policy::onnx::OnnxPolicy;
-use cpsbench::report::normalized::{self, protocol_anchors};
+use cpsbench::report::normalized::{self, protocol_anchors_at};
 
 /// Flags of `cpsbench score`.
 #[derive(Debug, Args)]
@@ -130,17 +130,10 @@ pub fn run(a: ScoreArgs) -> anyhow::Result<()> {
         };
         let ev = evaluate(&mut policy, &setup, cpsbench::protocol::EPISODES)?;
         if !anchors.contains_key(&m.plant) {
-            let an = match cpsbench::protocol::reference(&m.plant, &level)? {
-                Some(r) => normalized::Anchors {
-                    plant: r.plant,
-                    random: r.random,
-                    classical: r.classical.zip(r.classical_return),
-                    fixed: true,
-                },
-                None if level == "none" => protocol_anchors(&m.plant, Backend::Rapier)?,
-                None => anyhow::bail!("{}: no reference scores at level `{level}`", m.plant),
-            };
-            anchors.insert(m.plant.clone(), an);
+            anchors.insert(
+                m.plant.clone(),
+                protocol_anchors_at(&m.plant, Backend::Rapier, &level)?,
+            );
         }
         let score = anchors[&m.plant].normalise(ev.mean_return);
         let mode = if a.sampled {

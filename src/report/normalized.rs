@@ -122,8 +122,13 @@ pub fn anchors_under(
 /// `backend` is rapier, else computed by the protocol (same episodes, seeds
 /// and controllers), so a score never depends on the matrix it came from.
 pub fn protocol_anchors(plant: &str, backend: Backend) -> anyhow::Result<Anchors> {
+    protocol_anchors_at(plant, backend, "none")
+}
+
+/// [`protocol_anchors`] at difficulty `level` of the plant file (`none`: no level).
+pub fn protocol_anchors_at(plant: &str, backend: Backend, level: &str) -> anyhow::Result<Anchors> {
     if backend == Backend::Rapier
-        && let Some(r) = crate::protocol::reference(plant, "none")?
+        && let Some(r) = crate::protocol::reference(plant, level)?
     {
         return Ok(Anchors {
             plant: r.plant,
@@ -132,7 +137,11 @@ pub fn protocol_anchors(plant: &str, backend: Backend) -> anyhow::Result<Anchors
             fixed: true,
         });
     }
-    anchors(plant, backend, crate::protocol::EPISODES)
+    let noise = NoiseConfig {
+        level: (level != "none").then(|| level.to_string()),
+        ..Default::default()
+    };
+    anchors_under(plant, backend, &noise, crate::protocol::EPISODES)
 }
 
 /// The thread's result; its panic, if it panicked, goes on in the caller.
