@@ -53,7 +53,7 @@ fn levels_sweeps_and_fault_sets_are_evaluated_and_reported() {
     let md = std::fs::read_to_string(out.join("report/summary.md")).unwrap();
     assert!(md.contains("## Challenges"), "{md}");
     assert!(
-        md.contains("| agent | none | easy | hard | theta-bias |"),
+        md.contains("| agent | actions | none | easy | hard | theta-bias |"),
         "{md}"
     );
     assert!(md.contains("return vs `bodies.pole.mass`"), "{md}");

@@ -166,7 +166,7 @@ fn evaluate_cell(
     let conditions = super::conditions::of_cell(m, cell);
     for c in &conditions {
         let setup = eval_setup(cell, spec, c);
-        let r = eval::evaluate(policy, &setup, m.episodes_for(c.greedy))?;
+        let r = eval::evaluate(policy, &setup, m.episodes_for(&cell.agent, c.greedy))?;
         eval_steps += r.lengths.iter().sum::<usize>();
         evals.push(r);
     }
@@ -203,7 +203,7 @@ fn eval_setup(cell: &Cell, spec: &Arc<PlantSpec>, c: &Condition) -> eval::EvalSe
 /// cell into `eval_sigma<σ>.rrd` (`eval_<level>_sigma<σ>.rrd` under a hardware
 /// level), re-running those episodes from their seeds, so a big matrix stays
 /// at a few hundred kB of recordings per cell and condition. Only the matrix's
-/// primary action mode (`greedy`) is recorded.
+/// agent's primary action mode is recorded.
 fn record_cell(
     m: &Matrix,
     cell: &Cell,
@@ -214,7 +214,7 @@ fn record_cell(
     dir: &Path,
 ) -> anyhow::Result<()> {
     for (c, r) in conditions.iter().zip(evals) {
-        if c.greedy != m.greedy {
+        if c.greedy != m.greedy_of(&cell.agent) {
             continue;
         }
         let h = &c.hardware;

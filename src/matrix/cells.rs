@@ -98,7 +98,7 @@ fn onnx_agent(
 ) -> anyhow::Result<OnnxAgent> {
     if let Some(k) = t.keys().find(|k| !ONNX_AGENT_KEYS.contains(&k.as_str())) {
         anyhow::bail!(
-            "agent `{name}` evaluates the ONNX model {onnx} and is not trained: `{k}` does not apply (an ONNX agent may set only {})",
+            "agent `{name}` evaluates the ONNX model {onnx} and is not trained: `{k}` does not apply (an ONNX agent may set only {} and `actions`)",
             ONNX_AGENT_KEYS.join(", ")
         );
     }
@@ -165,6 +165,8 @@ pub(super) struct Agents {
     pub onnx: BTreeMap<String, OnnxAgent>,
     /// Agent name → the classical controller it is (`lqr`): evaluated, never trained.
     pub controllers: BTreeMap<String, String>,
+    /// Agent name → its declared action mode (`actions = …`).
+    pub actions: BTreeMap<String, super::ActionMode>,
 }
 
 /// Resolves `matrix.agents` (presets by name) and the `[[agents]]` tables of a
@@ -181,6 +183,7 @@ pub(super) fn resolve_agents(
         order: Vec::new(),
         onnx: BTreeMap::new(),
         controllers: BTreeMap::new(),
+        actions: BTreeMap::new(),
     };
     let mut onnx = BTreeMap::new();
     let mut controllers = BTreeMap::new();
@@ -229,12 +232,27 @@ pub(super) fn resolve_agents(
             Some(toml::Value::String(s)) => s,
             _ => return Err(bad("every [[agents]] table needs `name = \"...\"`".into())),
         };
+        // Evaluation, not training: taken out before the table becomes a config layer.
+        let actions = match t.remove("actions") {
+            Some(v) => Some(
+                super::ActionMode::parse(&v).map_err(|e| bad(format!("agent `{name}`: {e}")))?,
+            ),
+            None => None,
+        };
+        if let Some(a) = actions {
+            out.actions.insert(name.clone(), a);
+        }
         let mut layers = Vec::new();
         match t.remove("controller") {
             Some(toml::Value::String(c)) if crate::control::CONTROLLERS.contains(&c.as_str()) => {
                 if let Some(k) = t.keys().find(|k| *k != "backend") {
                     return Err(bad(format!(
-                        "agent `{name}` is the `{c}` controller and is not trained: `{k}` does not apply (a controller agent may set only `backend`)"
+                        "agent `{name}` is the `{c}` controller and is not trained: `{k}` does not apply (a controller agent may set only `backend` and `actions`)"
+                    )));
+                }
+                if actions == Some(super::ActionMode::Sampled) {
+                    return Err(bad(format!(
+                        "agent `{name}` is the `{c}` controller, which is deterministic: `actions = \"sampled\"` does not apply"
                     )));
                 }
                 controllers.insert(name.clone(), c);

@@ -68,21 +68,23 @@ pub(super) fn is_quantum(cell: &Cell) -> bool {
 
 /// The evaluation conditions of `cell`, in result-file order (see [`conditions`]).
 pub(super) fn of_cell(m: &Matrix, cell: &Cell) -> Vec<Condition> {
-    conditions(m, &cell.plant, is_quantum(cell))
+    conditions(m, &cell.plant, &cell.agent, is_quantum(cell))
 }
 
-/// The evaluation conditions of a cell of plant `plant` (its name), in
-/// result-file order: every σ in each action mode ([`Matrix::eval_modes`]);
+/// The evaluation conditions of a cell of plant `plant` (its name) and agent
+/// `agent`, in result-file order: every σ in each of the agent's action modes
+/// ([`Matrix::eval_modes_of`]);
 /// for a VQC agent (`quantum`) of a matrix with a hardware sweep, those under
 /// the sweep's first level, then every further level at the first σ in the
 /// primary mode (a level × σ × mode grid would multiply the evaluation cost
 /// for little: σ, action mode and gate noise are studied one at a time); then
 /// every challenge that applies to the plant, at the first σ in the primary
 /// mode.
-pub(super) fn conditions(m: &Matrix, plant: &str, quantum: bool) -> Vec<Condition> {
+pub(super) fn conditions(m: &Matrix, plant: &str, agent: &str, quantum: bool) -> Vec<Condition> {
     let first = m.eval_hardware.first().filter(|_| quantum);
+    let primary = m.greedy_of(agent);
     let mut out = Vec::new();
-    for greedy in m.eval_modes() {
+    for greedy in m.eval_modes_of(agent) {
         for (j, s) in m.eval_noise.iter().enumerate() {
             out.push(Condition {
                 hardware: first.cloned(),
@@ -100,7 +102,7 @@ pub(super) fn conditions(m: &Matrix, plant: &str, quantum: bool) -> Vec<Conditio
                 challenge: None,
                 sigma_index: 0,
                 sigma: m.eval_noise[0],
-                greedy: m.greedy,
+                greedy: primary,
             });
         }
     }
@@ -112,7 +114,7 @@ pub(super) fn conditions(m: &Matrix, plant: &str, quantum: bool) -> Vec<Conditio
             challenge: Some(ch.clone()),
             sigma_index: 0,
             sigma: m.eval_noise[0],
-            greedy: m.greedy,
+            greedy: primary,
         });
     }
     out
@@ -120,7 +122,7 @@ pub(super) fn conditions(m: &Matrix, plant: &str, quantum: bool) -> Vec<Conditio
 
 /// The row keys of `conditions`, in order: what a finished cell's `eval.csv`
 /// must hold row by row, and `eval_episodes.csv` episode block by block.
-pub(super) fn row_keys(m: &Matrix, conditions: &[Condition]) -> Vec<RowKey> {
+pub(super) fn row_keys(m: &Matrix, agent: &str, conditions: &[Condition]) -> Vec<RowKey> {
     conditions
         .iter()
         .map(|c| RowKey {
@@ -134,7 +136,7 @@ pub(super) fn row_keys(m: &Matrix, conditions: &[Condition]) -> Vec<RowKey> {
                 .challenge
                 .as_ref()
                 .map_or_else(String::new, |ch| ch.label.clone()),
-            episodes: m.episodes_for(c.greedy),
+            episodes: m.episodes_for(agent, c.greedy),
         })
         .collect()
 }

@@ -144,6 +144,11 @@ pub struct Matrix {
     pub eval_episodes: usize,
     /// Greedy (argmax) evaluation actions instead of sampled ones.
     pub greedy: bool,
+    /// Agent name → its declared action mode (`actions = …` in its
+    /// `[[agents]]` table), overriding `greedy` for that agent (see
+    /// [`super::actions`]). Absent in files written before it existed.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub agent_actions: BTreeMap<String, super::actions::ActionMode>,
     /// Also evaluate with greedy actions (beside the sampled ones), on the
     /// same episode seeds. Absent (false) in files written before it existed.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
@@ -216,15 +221,6 @@ impl Matrix {
             vec![false, true]
         } else {
             vec![self.greedy]
-        }
-    }
-
-    /// Rollouts per σ in action mode `greedy`: `greedy_episodes` for the
-    /// `also_greedy` pass, else `eval_episodes`.
-    pub fn episodes_for(&self, greedy: bool) -> usize {
-        match self.greedy_episodes {
-            Some(n) if greedy && !self.greedy => n,
-            _ => self.eval_episodes,
         }
     }
 
@@ -391,6 +387,7 @@ impl Matrix {
             eval_noise: m.eval_noise.clone(),
             eval_episodes: m.eval_episodes,
             greedy: m.greedy,
+            agent_actions: agents.actions,
             also_greedy: m.also_greedy,
             greedy_episodes: m.greedy_episodes,
             paper: m.paper,

@@ -38,6 +38,7 @@
 //!
 //! The files of a result directory are typed in [`crate::results`].
 
+pub mod actions;
 mod axes;
 mod cell;
 mod cells;
@@ -51,6 +52,7 @@ pub mod store;
 mod summary;
 mod verify;
 
+pub use actions::ActionMode;
 pub use cell::{CellResult, run_cell};
 pub use cells::{AGENT_PRESETS, Cell, OnnxAgent, preset_names};
 pub use file::{Matrix, MatrixSection, RecordMode};

@@ -59,10 +59,10 @@ pub fn text_summary(m: &Matrix, out: &Path) -> anyhow::Result<String> {
     let rows: Vec<SummaryRow> = results::read_csv(&out.join(results::SUMMARY))?;
     // Keyed by σ as written, so the lookup below matches exactly what is in the file.
     let mut by: BTreeMap<(String, String, String), Vec<f64>> = BTreeMap::new();
-    // The matrix's primary action mode and hardware level; `also_greedy`
-    // rows and the other levels are in the report.
+    // Each agent's primary action mode and the main hardware level;
+    // `also_greedy` rows and the other levels are in the report.
     for r in rows.into_iter().filter(|r| {
-        r.eval.greedy == m.greedy
+        r.eval.greedy == m.greedy_of(&r.cell.agent)
             && m.is_main_level(&r.eval.gate_noise)
             && r.eval.challenge.is_empty()
     }) {
@@ -75,8 +75,7 @@ pub fn text_summary(m: &Matrix, out: &Path) -> anyhow::Result<String> {
         let pname = spec::resolve(p)?.name().to_string();
         let _ = writeln!(
             s,
-            "{pname}: mean evaluation return ± sample std across seeds ({} actions, M = {})",
-            if m.greedy { "greedy" } else { "sampled" },
+            "{pname}: mean evaluation return ± sample std across seeds (M = {}; actions per agent)",
             m.eval_episodes
         );
         // The agent column fits the longest name, so columns line up.
@@ -87,13 +86,13 @@ pub fn text_summary(m: &Matrix, out: &Path) -> anyhow::Result<String> {
             .max()
             .unwrap_or(0)
             .max(18);
-        let _ = write!(s, "  {:<w$}", "agent");
+        let _ = write!(s, "  {:<w$} {:<13}", "agent", "actions");
         for sg in &m.eval_noise {
             let _ = write!(s, " {:>16}", format!("σ={sg}"));
         }
         s.push('\n');
         for a in &m.agent_order {
-            let _ = write!(s, "  {a:<w$}");
+            let _ = write!(s, "  {a:<w$} {:<13}", m.action_mode(a).label());
             for sg in &m.eval_noise {
                 match by.get(&(pname.clone(), a.clone(), fmt_f64(*sg))) {
                     Some(v) => {

@@ -125,7 +125,8 @@ fn check_files(
     // The rows the matrix evaluates this cell under, from the same conditions
     // the cell was computed with (so every axis is checked).
     let quantum = quantum.unwrap_or(cfg.train.agent == crate::train::AgentKind::Quantum);
-    let want = conditions::row_keys(m, &conditions::conditions(m, plant, quantum));
+    let agent = done.agent.as_str();
+    let want = conditions::row_keys(m, agent, &conditions::conditions(m, plant, agent, quantum));
     let eval_path = dir.join(results::EVAL);
     let evals: Vec<EvalRow> = results::read_csv(&eval_path).map_err(e)?;
     check_eval_rows(&eval_path, &evals, &want)?;

@@ -72,7 +72,7 @@ pub fn challenge_plants(study: &Study) -> Vec<ChallengePlant> {
         let rows: Vec<&SummaryRow> = study
             .challenges
             .iter()
-            .filter(|r| r.cell.plant == plant.name && r.eval.greedy == m.greedy)
+            .filter(|r| r.cell.plant == plant.name && r.eval.greedy == m.greedy_of(&r.cell.agent))
             .collect();
         if rows.is_empty() {
             continue;
@@ -146,13 +146,19 @@ fn cell_text(s: &Option<ChallengeStat>) -> String {
     }
 }
 
-/// A Markdown table: one row per agent, one column per heading.
-fn table(s: &mut String, heads: &[String], agents: &[(String, Vec<Option<ChallengeStat>>)]) {
-    let _ = writeln!(s, "| agent | {} |", heads.join(" | "));
-    let _ = writeln!(s, "|---|{}", "---|".repeat(heads.len()));
+/// A Markdown table: one row per agent (with its action mode), one column per heading.
+fn table(
+    s: &mut String,
+    study: &Study,
+    heads: &[String],
+    agents: &[(String, Vec<Option<ChallengeStat>>)],
+) {
+    let _ = writeln!(s, "| agent | actions | {} |", heads.join(" | "));
+    let _ = writeln!(s, "|---|---|{}", "---|".repeat(heads.len()));
     for (a, v) in agents {
         let cells: Vec<String> = v.iter().map(cell_text).collect();
-        let _ = writeln!(s, "| {a} | {} |", cells.join(" | "));
+        let mode = study.meta.action_mode(a).label();
+        let _ = writeln!(s, "| {a} | {mode} | {} |", cells.join(" | "));
     }
     s.push('\n');
 }
@@ -192,15 +198,18 @@ pub fn section(plants: &[ChallengePlant], study: &Study) -> String {
     );
     let _ = writeln!(
         s,
-        "Each cell's policy evaluated under every challenge at σ = {}, M = {} episodes ({} actions), on the same episode seeds as the main evaluation. Entries: mean return ± sample std across seeds (constraint-violating steps / episodes with a violation, mean across seeds). `none` is the plant as declared.\n",
+        "Each cell's policy evaluated under every challenge at σ = {}, M = {} episodes ({}), on the same episode seeds as the main evaluation. Entries: mean return ± sample std across seeds (constraint-violating steps / episodes with a violation, mean across seeds). `none` is the plant as declared.\n",
         m.eval_noise[0],
         m.eval_episodes,
-        if m.greedy { "greedy" } else { "sampled" }
+        match study.actions() {
+            Some(a) => format!("{} actions", a.label()),
+            None => "actions per agent in the tables".into(),
+        }
     );
     for p in plants {
         if !p.labels.is_empty() {
             let _ = writeln!(s, "### {}\n", p.plant);
-            table(&mut s, &p.labels, &p.agents);
+            table(&mut s, study, &p.labels, &p.agents);
         }
         for sw in &p.sweeps {
             let _ = writeln!(
@@ -211,7 +220,7 @@ pub fn section(plants: &[ChallengePlant], study: &Study) -> String {
             let stem = robustness_stem(&p.plant, &sw.name);
             let _ = writeln!(s, "![robustness]({stem}.png)\n");
             let heads: Vec<String> = sw.values.iter().map(|v| v.to_string()).collect();
-            table(&mut s, &heads, &sw.agents);
+            table(&mut s, study, &heads, &sw.agents);
         }
     }
     s

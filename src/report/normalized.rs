@@ -295,11 +295,11 @@ pub fn section(n: &Normalized, study: &Study, stem: &str) -> String {
         let _ = writeln!(s, "\nNo plant has a scale: no normalised scores.");
         return s;
     }
-    let _ = write!(s, "\n| agent | IQM [95% CI] | mean |");
+    let _ = write!(s, "\n| agent | actions | IQM [95% CI] | mean |");
     for p in &plants {
         let _ = write!(s, " {p} |");
     }
-    let _ = write!(s, "\n|---|---|---|");
+    let _ = write!(s, "\n|---|---|---|---|");
     for _ in &plants {
         let _ = write!(s, "---|");
     }
@@ -308,7 +308,12 @@ pub fn section(n: &Normalized, study: &Study, stem: &str) -> String {
         let (iqm, ci) = aggregate(scores, study.meta.seed, &format!("normalised/{label}"));
         let all: Vec<f64> = scores.iter().flat_map(|(_, v)| v.iter().copied()).collect();
         let ci = ci.map_or_else(|| "n/a".into(), |c| format!("[{:.3}, {:.3}]", c.lo, c.hi));
-        let _ = write!(s, "| {label} | {iqm:.3} {ci} | {:.3} |", stats::mean(&all));
+        let _ = write!(
+            s,
+            "| {label} | {} | {iqm:.3} {ci} | {:.3} |",
+            study.actions_of(label),
+            stats::mean(&all)
+        );
         for p in &plants {
             match scores.iter().find(|(q, _)| q == p) {
                 Some((_, v)) => {

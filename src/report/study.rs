@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use anyhow::bail;
 
 use super::fmt_sigma;
-use crate::matrix::Matrix;
+use crate::matrix::{ActionMode, Matrix};
 use crate::results::{self, EvalEpisodeRow, EvalRow, RewardLogProgress, SummaryRow, Timing};
 
 /// One cell: a seed of a series (an ONNX agent's cell has no training returns).
@@ -88,6 +88,8 @@ pub struct Series {
     pub kind: String,
     /// A short description of the agent's architecture (e.g. `MLP 2×64`).
     pub arch: String,
+    /// How its primary evaluation chose actions (a controller: deterministic).
+    pub actions: ActionMode,
     /// Training-time observation noise.
     pub train_noise: f64,
     /// One per seed, sorted by seed.
@@ -145,12 +147,15 @@ impl Study {
         let (rows, hardware): (Vec<SummaryRow>, Vec<SummaryRow>) = all_rows
             .into_iter()
             .partition(|r| meta.is_main_level(&r.eval.gate_noise));
-        // The sweep runs in the matrix's primary action mode only.
+        // The sweep runs in each agent's primary action mode only.
         let hardware: Vec<SummaryRow> = hardware
             .into_iter()
             .chain(
                 rows.iter()
-                    .filter(|r| !r.eval.gate_noise.is_empty() && r.eval.greedy == meta.greedy)
+                    .filter(|r| {
+                        !r.eval.gate_noise.is_empty()
+                            && r.eval.greedy == meta.greedy_of(&r.cell.agent)
+                    })
                     .cloned(),
             )
             .collect();
@@ -231,6 +236,7 @@ impl Study {
                         agent: agent.clone(),
                         kind: agent_kind(cfg),
                         arch: describe_agent(cfg),
+                        actions: meta.action_mode(agent),
                         train_noise: noise,
                         cells,
                     });
@@ -264,12 +270,26 @@ impl Study {
             .any(|c| !c.greedy_evals.is_empty())
     }
 
-    /// `true` if every evaluation row used greedy actions, `false` if every
-    /// one sampled, `None` if they are mixed.
-    pub fn greedy(&self) -> Option<bool> {
-        let mut it = self.rows().map(|r| r.greedy);
-        let first = it.next().unwrap_or(self.meta.greedy);
-        it.all(|g| g == first).then_some(first)
+    /// The action mode of every series, if they share one (`None`: each
+    /// table's Actions column says it per agent).
+    pub fn actions(&self) -> Option<ActionMode> {
+        let mut it = self
+            .plants
+            .iter()
+            .flat_map(|p| &p.series)
+            .map(|s| s.actions);
+        let first = it.next()?;
+        it.all(|a| a == first).then_some(first)
+    }
+
+    /// The action mode of the series labelled `label` (on any plant), as the
+    /// tables' Actions column prints it.
+    pub fn actions_of(&self, label: &str) -> String {
+        self.plants
+            .iter()
+            .flat_map(|p| &p.series)
+            .find(|s| s.label == label)
+            .map_or_else(|| "?".into(), |s| s.actions.label().to_string())
     }
 
     /// The evaluation episodes M, if every row has the same.
@@ -281,10 +301,10 @@ impl Study {
 
     /// "sampled actions, M = 500": the protocol in a few words, for plots and the terminal.
     pub fn protocol_short(&self) -> String {
-        let actions = match self.greedy() {
-            Some(true) => "greedy actions",
-            Some(false) => "sampled actions",
-            None => "mixed greedy/sampled actions",
+        let actions = match self.actions() {
+            Some(ActionMode::Deterministic) => "deterministic actions",
+            Some(ActionMode::Sampled) => "sampled actions",
+            None => "actions per agent",
         };
         match self.eval_episodes() {
             Some(m) => format!("{actions}, M = {m}"),
@@ -303,10 +323,14 @@ impl Study {
     /// "sampled actions (a ~ π), M = 500 episodes per seed and σ": the
     /// evaluation protocol line every table carries.
     pub fn protocol(&self) -> String {
-        let actions = match self.greedy() {
-            Some(true) => "**greedy** actions (argmax π)",
-            Some(false) => "**sampled** actions (a ~ π(·|s))",
-            None => "**mixed** greedy/sampled actions (see summary.csv)",
+        let actions = match self.actions() {
+            Some(ActionMode::Deterministic) => {
+                "**deterministic** actions (argmax π, the mean command, or a controller)"
+            }
+            Some(ActionMode::Sampled) => "**sampled** actions (a ~ π(·|s))",
+            None => {
+                "actions per agent (column *Actions*: **sampled** a ~ π(·|s), or **deterministic** argmax π, the mean command, or a controller)"
+            }
         };
         let m = match self.eval_episodes() {
             Some(m) => format!("M = {m} episodes"),
@@ -347,7 +371,7 @@ fn load_cell(
     mut rows: Vec<SummaryRow>,
     meta: &Matrix,
 ) -> anyhow::Result<Cell> {
-    let primary_greedy = meta.greedy;
+    let primary_greedy = meta.greedy_of(&rows[0].cell.agent);
     rows.sort_by(|a, b| a.eval.sigma.total_cmp(&b.eval.sigma));
     let cdir = dir.join("cells").join(key);
     let log: Vec<RewardLogProgress> = results::read_csv(&cdir.join(results::REWARD_LOG))?;

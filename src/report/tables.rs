@@ -111,6 +111,7 @@ pub(super) fn table1(
     let mut cols: Vec<String> = [
         "Agent",
         "Architecture",
+        "Actions",
         "Seeds",
         "Return, mean ± std across seeds",
         "Return, IQM [95% CI]",
@@ -129,7 +130,7 @@ pub(super) fn table1(
     if let Some(p) = paper.filter(|_| refs.iter().any(|r| r.is_some())) {
         cols.push(format!("Paper ({} episodes)", p.eval_episodes));
     }
-    s.push_str(&header(&cols, 3));
+    s.push_str(&header(&cols, 4));
     for (se, pref) in plant.series.iter().zip(&refs) {
         let key = format!("table1/{}/{}/{}", plant.name, se.label, fmt_sigma(sigma));
         let ret = summarize_one(study, &per_seed(se, sigma, |r| r.mean_return), &key);
@@ -145,6 +146,7 @@ pub(super) fn table1(
         let mut cells = vec![
             format!("`{}`", se.label),
             se.arch.clone(),
+            se.actions.label().to_string(),
             seeds_text(se),
             fmt_pm(ret.mean, ret.std, 1),
             fmt_iqm(ret.iqm, ret.iqm_ci, 1),
@@ -420,13 +422,14 @@ pub(super) fn aggregate(study: &Study) -> Option<String> {
     s.push_str(&header(
         &[
             "Agent",
+            "Actions",
             "Plants",
             "Scores (plants × seeds)",
             "Success rate, mean ± std",
             "Success rate, IQM [95% CI]",
         ]
         .map(String::from),
-        1,
+        2,
     ));
     for label in labels {
         let strata: Vec<Vec<f64>> = study
@@ -440,6 +443,7 @@ pub(super) fn aggregate(study: &Study) -> Option<String> {
         let sm = stats::summarize(&refs, &bootstrap(study), &format!("aggregate/{label}"));
         s.push_str(&row(&[
             format!("`{label}`"),
+            study.actions_of(label),
             strata.len().to_string(),
             sm.n.to_string(),
             fmt_pm(sm.mean, sm.std, 1),
