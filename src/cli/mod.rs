@@ -10,6 +10,7 @@ mod bench;
 mod devices;
 mod errors;
 mod eval;
+mod leaderboard;
 mod matrix;
 mod plants;
 mod protocol;
@@ -46,6 +47,8 @@ pub enum Command {
     Protocol(protocol::ProtocolArgs),
     /// Score a folder of outside ONNX models (DIR/<plant>/<agent>_s<seed>.onnx) by the protocol.
     Score(score::ScoreArgs),
+    /// Rank matrix results and score files on one table of normalised scores (IQM with 95% CI).
+    Leaderboard(leaderboard::LeaderboardArgs),
     /// Run episodes of a fixed controller on a plant and summarise (optionally dump every step to CSV).
     Rollout(rollout::RolloutArgs),
     /// Draw episodes of a controller or policy on a plant as an animated GIF (`rollout --gif`).
@@ -241,6 +244,7 @@ fn run(cli: Cli, given: &[String]) -> i32 {
         Command::Devices(a) => devices::run(a),
         Command::Protocol(a) => protocol::run(a),
         Command::Score(a) => score::run(a),
+        Command::Leaderboard(a) => leaderboard::run(a),
         Command::Rollout(a) => rollout::run(a),
         Command::Render(a) => rollout::run_render(a),
         Command::Train(a) => train::run(*a, given),

@@ -31,6 +31,7 @@ mod compare;
 mod damage;
 mod format;
 pub mod hardware;
+pub mod leaderboard;
 mod markdown;
 pub mod normalized;
 mod paper;
