@@ -15,6 +15,8 @@ returns ``(obs, rewards, dones, infos)`` with ``dones = terminated | truncated``
 a sub-env whose episode ended is reset within the same step (Gymnasium's
 ``SAME_STEP``), its final observation in ``infos[i]["terminal_observation"]`` and
 ``infos[i]["TimeLimit.truncated"]`` true when the horizon (not a failure) ended it.
+With ``render_mode="rgb_array"``, ``get_images()`` returns every sub-env's frame
+and ``render()`` tiles them, so SB3's ``VecVideoRecorder`` records the fast path.
 Every info also carries ``violated`` (a safety constraint broke: the cost signal
 of safe RL) and ``diverged``. ``seed(s)`` gives sub-env ``i`` the run seed
 ``s + i``, as :class:`cpsbench.CpsbenchVectorEnv` does.
@@ -88,7 +90,7 @@ class CpsbenchSB3VecEnv(VecEnv):
     # The sub-envs live in Rust: attributes are those every sub-env shares.
     def _shared(self) -> dict[str, Any]:
         return {
-            "render_mode": None,
+            "render_mode": self.venv.render_mode,
             "observation_space": self.observation_space,
             "action_space": self.action_space,
             "metadata": self.venv.metadata,
@@ -118,7 +120,9 @@ class CpsbenchSB3VecEnv(VecEnv):
         return [False for _ in self._get_indices(indices)]
 
     def get_images(self) -> Sequence[np.ndarray | None]:
-        return [None for _ in range(self.num_envs)]
+        if self.venv.render_mode is None:
+            return [None for _ in range(self.num_envs)]
+        return self.venv.frames()
 
     @property
     def threads(self) -> int:

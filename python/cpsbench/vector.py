@@ -12,7 +12,16 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from . import _native, _options
-from .env import InvalidAction, action_space, check_seed, metadata, observation_space
+from .env import (
+    RENDER_MODES,
+    RENDER_SIZE,
+    InvalidAction,
+    action_space,
+    check_render_size,
+    check_seed,
+    metadata,
+    observation_space,
+)
 
 
 class CpsbenchVectorEnv(VectorEnv):
@@ -47,6 +56,10 @@ class CpsbenchVectorEnv(VectorEnv):
     terminated, and its observation is the last one that could be delivered),
     each with its ``_key`` mask, as a single env's info carries them.
 
+    Rendering: ``render_mode="rgb_array"`` makes ``render()`` return a tuple of
+    every sub-env's current frame, ``H × W × 3`` uint8 each (``render_size=(W, H)``,
+    default 600 × 400), the frames a single env draws of the same state.
+
     Thread-safe: calls from several threads take turns (each call's results are
     its own); stepping runs with the GIL released.
 
@@ -54,7 +67,7 @@ class CpsbenchVectorEnv(VectorEnv):
     noise and faults); ``record`` is not available on a vector env.
     """
 
-    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": RENDER_MODES}
 
     def __init__(
         self,
@@ -67,13 +80,16 @@ class CpsbenchVectorEnv(VectorEnv):
         max_episode_steps: int | None = None,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         render_mode: str | None = None,
+        render_size: tuple[int, int] = RENDER_SIZE,
         **noise: Any,
     ) -> None:
-        if render_mode is not None:
+        if render_mode is not None and render_mode not in RENDER_MODES:
             raise ValueError(
-                f"render_mode: the native vector env does not render ({render_mode!r}); "
-                "render single envs (cpsbench.make(..., render_mode='rgb_array'))"
+                f"render_mode: {render_mode!r} is not a render mode of cpsbench envs; "
+                f"the modes are {RENDER_MODES} (or None)"
             )
+        self._render_size = render_size if render_mode is None else check_render_size(render_size)
+        self._renderer = None
         # gymnasium.make_vec passes the registered max_episode_steps: the horizon.
         if max_episode_steps is not None:
             max_episode_steps = _options.horizon(max_episode_steps)
@@ -106,8 +122,9 @@ class CpsbenchVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._native.set_autoreset(mode.name.lower())
         self.autoreset_mode = mode
-        self.metadata = {"autoreset_mode": mode, **metadata(self.plant_info, backend)}
-        self.render_mode = None
+        self.metadata = {"autoreset_mode": mode, **metadata(self.plant_info, backend, RENDER_MODES)}
+        self.render_mode = render_mode
+        self._plant, self._backend = plant, backend
         self._seeded = False
 
     @property
@@ -225,6 +242,24 @@ class CpsbenchVectorEnv(VectorEnv):
             i = int(bad[0])
             raise InvalidAction(f"actions[{i}] = {a[i]} is out of range: this plant has {n} actions")
         return self._result(self._native.step(np.ascontiguousarray(a, dtype=np.int64)))
+
+    def render(self) -> tuple[np.ndarray, ...] | None:
+        """Every sub-env's current frame (``render_mode="rgb_array"``), or None
+        without a render mode, as Gymnasium's vector envs do."""
+        self._check_open()
+        if self.render_mode is None:
+            return None
+        return tuple(self.frames())
+
+    def frames(self, indices: list[int] | None = None) -> list[np.ndarray]:
+        """The current frames of sub-envs ``indices`` (all by default), each
+        ``H × W × 3`` uint8; needs ``render_mode="rgb_array"``."""
+        if self.render_mode is None:
+            raise RuntimeError("frames(): make the vector env with render_mode='rgb_array'")
+        if self._renderer is None:
+            w, h = self._render_size
+            self._renderer = _native.NativeRenderer(self._plant, self._backend, w, h)
+        return self._renderer.draw_vec(self._native, None if indices is None else [int(i) for i in indices])
 
     def close_extras(self, **kwargs: Any) -> None:
         """Nothing to release beyond the Rust object."""

@@ -164,7 +164,7 @@ impl NativeVecEnv {
     }
 
     /// A change of settings under the lock, with the GIL released.
-    fn read_mut<T: Send>(
+    pub(crate) fn read_mut<T: Send>(
         &self,
         py: Python<'_>,
         method: &str,

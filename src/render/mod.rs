@@ -140,6 +140,16 @@ impl Renderer {
         self.view = v;
     }
 
+    /// The frame of sub-env `i` of `v` (as [`Renderer::draw`] of that env);
+    /// `None` when `v` has no sub-env `i`.
+    pub fn draw_sub(
+        &mut self,
+        v: &mut crate::vector::VecEnv,
+        i: usize,
+    ) -> Option<anyhow::Result<&[u8]>> {
+        (i < v.len()).then(|| self.draw(v.env_mut(i)))
+    }
+
     /// The frame of `env`'s current state, `height × width × 3` bytes (RGB,
     /// row-major from the top-left corner).
     pub fn draw(&mut self, env: &mut Env) -> anyhow::Result<&[u8]> {

@@ -252,6 +252,12 @@ impl VecEnv {
         &self.slots[i].env
     }
 
+    /// Sub-env `i`, mutably, for the renderer (which refreshes its body
+    /// poses); the crate only reads it, so the batch stays in step.
+    pub(crate) fn env_mut(&mut self, i: usize) -> &mut Env {
+        &mut self.slots[i].env
+    }
+
     /// Resets every sub-env: with `seeds`, sub-env `i` starts a new seeding
     /// from `seeds[i]`; without, each continues its episode sequence.
     pub fn reset(&mut self, seeds: Option<&[u64]>) -> Result<&[f64], VecEnvError> {
