@@ -60,6 +60,11 @@ class CpsbenchVectorEnv(VectorEnv):
     every sub-env's current frame, ``H × W × 3`` uint8 each (``render_size=(W, H)``,
     default 600 × 400), the frames a single env draws of the same state.
 
+    Pickle and ``copy.deepcopy`` work: the copy replays each sub-env's current
+    episode from its seed and continues exactly as the original would (it
+    steps each sub-env in its own physics world: the same results, a little
+    slower than shared worlds).
+
     Thread-safe: calls from several threads take turns (each call's results are
     its own); stepping runs with the GIL released.
 
@@ -107,14 +112,9 @@ class CpsbenchVectorEnv(VectorEnv):
         backend = _options.backend(backend)
         plant = str(plant)
         self.plant_info = _native.plant_info(plant)
-        self._native = _native.NativeVecEnv(
-            plant,
-            backend,
-            _options.noise_json(noise),
-            num_envs,
-            threads,
-            _options.horizon(horizon),
-        )
+        # What the native batch is made of; a pickle rebuilds it from these.
+        self._native_args = (plant, backend, _options.noise_json(noise), num_envs, threads, _options.horizon(horizon))
+        self._native = _native.NativeVecEnv(*self._native_args)
         self.num_envs = num_envs
         self.single_observation_space = observation_space(self._native.observation_bounds())
         self.single_action_space = action_space(self.plant_info)
@@ -260,6 +260,19 @@ class CpsbenchVectorEnv(VectorEnv):
             w, h = self._render_size
             self._renderer = _native.NativeRenderer(self._plant, self._backend, w, h)
         return self._renderer.draw_vec(self._native, None if indices is None else [int(i) for i in indices])
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = {k: v for k, v in self.__dict__.items() if k not in ("_native", "_renderer")}
+        state["_snapshot"] = self._native.snapshot()
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        # Each sub-env's episode so far is replayed from its seed in Rust, so
+        # the copy continues exactly as the original (every stream included).
+        snapshot = state.pop("_snapshot")
+        self.__dict__.update(state)
+        self._renderer = None
+        self._native = _native.NativeVecEnv.restore(*self._native_args, snapshot)
 
     def close_extras(self, **kwargs: Any) -> None:
         """Nothing to release beyond the Rust object."""

@@ -7,7 +7,8 @@ use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
 use pyo3::exceptions::{PyMemoryError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 
-use cpsbench::vector::{Autoreset, VecEnv, VecEnvError};
+use cpsbench::plant::Env;
+use cpsbench::vector::{Autoreset, Snapshot, VecEnv, VecEnvError};
 
 use crate::guard::{guarded, lock_detached};
 
@@ -208,41 +209,48 @@ impl NativeVecEnv {
         horizon: Option<usize>,
     ) -> PyResult<Self> {
         guarded("NativeVecEnv()", || {
-            if num_envs == 0 {
-                return Err(PyValueError::new_err("num_envs must be at least 1"));
-            }
-            if num_envs > crate::MAX_NUM_ENVS {
-                return Err(PyValueError::new_err(format!(
-                    "num_envs must be at most {}, got {num_envs} (each sub-env owns a physics world)",
-                    crate::MAX_NUM_ENVS
-                )));
-            }
-            if !(1..=crate::MAX_THREADS).contains(&threads) {
-                return Err(PyValueError::new_err(format!(
-                    "threads must be between 1 and {}, got {threads}",
-                    crate::MAX_THREADS
-                )));
-            }
-            let spec = crate::resolve(plant)?;
-            let backend = crate::backend(backend)?;
-            let noise = crate::noise(noise_json)?;
-            crate::memory::check(
-                num_envs,
-                crate::memory::env_bytes(&spec, &noise),
-                &format!("num_envs={num_envs}"),
-            )?;
-            let mut envs = Vec::new();
-            envs.try_reserve_exact(num_envs).map_err(|_| {
-                PyMemoryError::new_err(format!("num_envs: no memory for {num_envs} sub-envs"))
-            })?;
-            for _ in 0..num_envs {
-                envs.push(crate::open_env(&spec, backend, &noise, horizon)?);
-            }
+            let envs = open_envs(plant, backend, noise_json, num_envs, threads, horizon)?;
             let inner = VecEnv::new(envs, threads).map_err(vec_error)?;
             Ok(NativeVecEnv {
                 inner: Mutex::new(inner),
             })
         })
+    }
+
+    /// A vector env of the same arguments as `NativeVecEnv(...)` in the state
+    /// `snapshot` (from [`NativeVecEnv::snapshot`]) describes: each sub-env's
+    /// current episode replayed, so it continues exactly as the original.
+    #[staticmethod]
+    #[pyo3(signature = (plant, backend, noise_json, num_envs, threads, horizon, snapshot))]
+    #[allow(clippy::too_many_arguments)] // the constructor's arguments, and the snapshot
+    fn restore(
+        py: Python<'_>,
+        plant: &str,
+        backend: &str,
+        noise_json: &str,
+        num_envs: usize,
+        threads: usize,
+        horizon: Option<usize>,
+        snapshot: &str,
+    ) -> PyResult<Self> {
+        guarded("NativeVecEnv.restore", || {
+            let snap: Snapshot = serde_json::from_str(snapshot)
+                .map_err(|e| PyValueError::new_err(format!("vector env snapshot: {e}")))?;
+            let envs = open_envs(plant, backend, noise_json, num_envs, threads, horizon)?;
+            let inner = py
+                .detach(|| VecEnv::restore(envs, threads, &snap))
+                .map_err(vec_error)?;
+            Ok(NativeVecEnv {
+                inner: Mutex::new(inner),
+            })
+        })
+    }
+
+    /// The batch's state as JSON (seeds, episode indices, the actions of the
+    /// current episodes, the last outputs): what `restore` rebuilds it from.
+    fn snapshot(&self, py: Python<'_>) -> PyResult<String> {
+        let snap = self.read(py, "snapshot", |v| v.snapshot())?;
+        serde_json::to_string(&snap).map_err(|e| PyRuntimeError::new_err(e.to_string()))
     }
 
     /// Panics while holding the envs with the GIL released, for the tests of
@@ -353,4 +361,46 @@ impl NativeVecEnv {
         let diverged = self.read(py, "diverged", |v| v.diverged().to_vec())?;
         Ok(diverged.into_pyarray(py))
     }
+}
+
+/// The checked sub-envs of `NativeVecEnv(plant, backend, noise_json, num_envs, threads, horizon)`.
+fn open_envs(
+    plant: &str,
+    backend: &str,
+    noise_json: &str,
+    num_envs: usize,
+    threads: usize,
+    horizon: Option<usize>,
+) -> PyResult<Vec<Env>> {
+    if num_envs == 0 {
+        return Err(PyValueError::new_err("num_envs must be at least 1"));
+    }
+    if num_envs > crate::MAX_NUM_ENVS {
+        return Err(PyValueError::new_err(format!(
+            "num_envs must be at most {}, got {num_envs} (each sub-env owns a physics world)",
+            crate::MAX_NUM_ENVS
+        )));
+    }
+    if !(1..=crate::MAX_THREADS).contains(&threads) {
+        return Err(PyValueError::new_err(format!(
+            "threads must be between 1 and {}, got {threads}",
+            crate::MAX_THREADS
+        )));
+    }
+    let spec = crate::resolve(plant)?;
+    let backend = crate::backend(backend)?;
+    let noise = crate::noise(noise_json)?;
+    crate::memory::check(
+        num_envs,
+        crate::memory::env_bytes(&spec, &noise),
+        &format!("num_envs={num_envs}"),
+    )?;
+    let mut envs = Vec::new();
+    envs.try_reserve_exact(num_envs).map_err(|_| {
+        PyMemoryError::new_err(format!("num_envs: no memory for {num_envs} sub-envs"))
+    })?;
+    for _ in 0..num_envs {
+        envs.push(crate::open_env(&spec, backend, &noise, horizon)?);
+    }
+    Ok(envs)
 }

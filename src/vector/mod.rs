@@ -16,8 +16,10 @@
 //! only partition the sub-envs, so results never depend on the thread count.
 
 mod autoreset;
+mod snapshot;
 
 pub use autoreset::Autoreset;
+pub use snapshot::{SNAPSHOT_VERSION, Snapshot, SubSnapshot};
 
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -34,6 +36,9 @@ struct Slot {
     episodes: u64,
     /// The last step ended the episode: the next step resets.
     ended: bool,
+    /// The actions of the current episode (indices, or commands row by row),
+    /// so a [`Snapshot`] can replay it; cleared when an episode starts.
+    history: Vec<f64>,
 }
 
 /// Errors from using a [`VecEnv`] out of contract.
@@ -82,6 +87,9 @@ pub enum VecEnvError {
         /// The sub-env.
         index: usize,
     },
+    /// A snapshot that does not fit the envs it is restored on.
+    #[error("cannot restore the vector env from this snapshot: {0}")]
+    Snapshot(String),
     /// A sub-env refused a call.
     #[error("sub-env {index}: {source}")]
     Env {
@@ -198,6 +206,7 @@ impl VecEnv {
                     base_seed: 0,
                     episodes: 0,
                     ended: false,
+                    history: Vec::new(),
                 })
                 .collect(),
             pool,
@@ -310,6 +319,7 @@ impl VecEnv {
             if slot.ended {
                 return Ok(None);
             }
+            slot.history.push(actions[i] as f64);
             let r = slot.env.begin(actions[i] as usize);
             r.map(Some)
                 .map_err(|source| VecEnvError::Env { index: i, source })
@@ -342,7 +352,9 @@ impl VecEnv {
             if slot.ended {
                 return Ok(None);
             }
-            let r = slot.env.begin_levels(&commands[i * dims..(i + 1) * dims]);
+            let u = &commands[i * dims..(i + 1) * dims];
+            slot.history.extend_from_slice(u);
+            let r = slot.env.begin_levels(u);
             r.map(Some)
                 .map_err(|source| VecEnvError::Env { index: i, source })
         })?;
@@ -537,6 +549,7 @@ fn start(slot: &mut Slot) {
     slot.env.reset(episode_seed(slot.base_seed, slot.episodes));
     slot.episodes += 1;
     slot.ended = false;
+    slot.history.clear();
 }
 
 #[cfg(test)]
