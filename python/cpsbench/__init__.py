@@ -16,6 +16,7 @@ import gymnasium
 from . import _native
 from ._native import __version__, builtin_plants, episode_seed, plant_info
 from .env import CpsbenchEnv, InvalidAction, make
+from .model import model
 from .score import Evaluation, evaluate, matrix_eval_seed, score
 from .vector import CpsbenchVectorEnv, make_vec
 
@@ -32,6 +33,7 @@ __all__ = [
     "make",
     "make_vec",
     "matrix_eval_seed",
+    "model",
     "plant_info",
     "score",
 ]

@@ -188,6 +188,28 @@ fn episode_seed(seed: u64, episode: u64) -> PyResult<u64> {
     })
 }
 
+/// `cpsbench linearize` as JSON: the plant linearised at an operating point
+/// (default: its `[control.lqr]` equilibrium), with ranks, eigenvalues and
+/// the LQR design when weights are declared or given.
+#[pyfunction]
+#[pyo3(signature = (plant, backend="rapier", state=None, input=None, q=None, r=None))]
+fn linearize(
+    plant: &str,
+    backend: &str,
+    state: Option<Vec<f64>>,
+    input: Option<Vec<f64>>,
+    q: Option<Vec<f64>>,
+    r: Option<Vec<f64>>,
+) -> PyResult<String> {
+    guard::guarded("linearize", || {
+        let spec = resolve(plant)?;
+        let backend = self::backend(backend)?;
+        let (lin, design) = cpsbench::control::linear::analyse(&spec, backend, state, input, q, r)
+            .map_err(value_error)?;
+        Ok(lin.to_json(design.as_ref()).to_string())
+    })
+}
+
 /// The extension module.
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -203,6 +225,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(builtin_plants, m)?)?;
     m.add_function(wrap_pyfunction!(plant_info, m)?)?;
     m.add_function(wrap_pyfunction!(episode_seed, m)?)?;
+    m.add_function(wrap_pyfunction!(linearize, m)?)?;
     m.add_class::<env::NativeEnv>()?;
     m.add_class::<vector::NativeVecEnv>()?;
     m.add_class::<render::NativeRenderer>()?;

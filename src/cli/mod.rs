@@ -11,6 +11,7 @@ mod devices;
 mod errors;
 mod eval;
 mod leaderboard;
+mod linearize;
 mod matrix;
 mod plants;
 mod protocol;
@@ -47,6 +48,8 @@ pub enum Command {
     Protocol(protocol::ProtocolArgs),
     /// Score a folder of outside ONNX models (DIR/<plant>/<agent>_s<seed>.onnx) by the protocol.
     Score(score::ScoreArgs),
+    /// Linearise a plant at an operating point: A, B, C, D, ranks, eigenvalues and the LQR gain.
+    Linearize(linearize::LinearizeArgs),
     /// Rank matrix results and score files on one table of normalised scores (IQM with 95% CI).
     Leaderboard(leaderboard::LeaderboardArgs),
     /// Run episodes of a fixed controller on a plant and summarise (optionally dump every step to CSV).
@@ -245,6 +248,7 @@ fn run(cli: Cli, given: &[String]) -> i32 {
         Command::Protocol(a) => protocol::run(a),
         Command::Score(a) => score::run(a),
         Command::Leaderboard(a) => leaderboard::run(a),
+        Command::Linearize(a) => linearize::run(a),
         Command::Rollout(a) => rollout::run(a),
         Command::Render(a) => rollout::run_render(a),
         Command::Train(a) => train::run(*a, given),

@@ -26,7 +26,7 @@ use nalgebra::DMatrix;
 
 use super::StateEstimate;
 use crate::plant::model::RewardSpec;
-use crate::plant::{Backend, PlantSpec, build_backend, wrap_angle};
+use crate::plant::{Backend, PlantSpec, wrap_angle};
 use crate::rng::Rng;
 
 /// An LQR controller for one plant.
@@ -87,83 +87,71 @@ fn vector(
     Ok(v)
 }
 
+/// The resolved `[control.lqr]` of a plant: operating point and weights.
+pub(crate) struct Design {
+    pub x_eq: Vec<f64>,
+    pub u_eq: Vec<f64>,
+    pub q: Vec<f64>,
+    pub r: Vec<f64>,
+    settings: Settings,
+}
+
+/// Reads and checks `[control.lqr]` (defaults: x* = 0, u* = 0, Q and R from
+/// the quadratic reward, else 1).
+pub(crate) fn design(spec: &PlantSpec) -> anyhow::Result<Design> {
+    let m = spec.model();
+    let src = &spec.source;
+    // Without the table there is no equilibrium to hold: x = 0 is a
+    // meaningless set point on most plants (a car on a slope, a hanging chain).
+    let mut set: Settings = super::settings(
+        spec,
+        "lqr",
+        "LQR needs the equilibrium to hold (`equilibrium`, and optionally `levels`, `q`, `r`)",
+    )?;
+    let (n, na) = (m.states.len(), m.actuators.len());
+    if na == 0 {
+        anyhow::bail!(
+            "plant `{}` has no actuators: LQR has nothing to command",
+            m.name
+        );
+    }
+    let (q0, r0) = match &m.reward {
+        RewardSpec::Quadratic { q, r, .. } => (q.clone(), r.clone()),
+        _ => (vec![1.0; n], vec![1.0; na]),
+    };
+    let x_eq = vector(set.equilibrium.take(), n, vec![0.0; n], "equilibrium", src)?;
+    let u_eq = vector(set.levels.take(), na, vec![0.0; na], "levels", src)?;
+    let q = vector(set.q.take(), n, q0, "q", src)?;
+    let r = vector(set.r.take(), na, r0, "r", src)?;
+    if q.iter().any(|x| *x < 0.0) || r.iter().any(|x| *x <= 0.0) {
+        anyhow::bail!("{src}: `control.lqr`: q must be ≥ 0 and r > 0 (R must be invertible)");
+    }
+    Ok(Design {
+        x_eq,
+        u_eq,
+        q,
+        r,
+        settings: set,
+    })
+}
+
 impl Lqr {
-    /// Linearises `spec` on `backend` at its `[control.lqr]` equilibrium and solves for K.
+    /// Linearises `spec` on `backend` at its `[control.lqr]` equilibrium
+    /// ([`super::linear::linearize`]) and solves for K.
     pub fn from_plant(spec: &PlantSpec, backend: Backend) -> anyhow::Result<Lqr> {
         let m = spec.model();
         let src = &spec.source;
-        // Without the table there is no equilibrium to hold: x = 0 is a
-        // meaningless set point on most plants (a car on a slope, a hanging chain).
-        let set: Settings = super::settings(
-            spec,
-            "lqr",
-            "LQR needs the equilibrium to hold (`equilibrium`, and optionally `levels`, `q`, `r`)",
-        )?;
+        let Design {
+            x_eq,
+            u_eq,
+            q,
+            r,
+            settings: set,
+        } = design(spec)?;
         let (n, na) = (m.states.len(), m.actuators.len());
-        if na == 0 {
-            anyhow::bail!(
-                "plant `{}` has no actuators: LQR has nothing to command",
-                m.name
-            );
-        }
-        let (q0, r0) = match &m.reward {
-            RewardSpec::Quadratic { q, r, .. } => (q.clone(), r.clone()),
-            _ => (vec![1.0; n], vec![1.0; na]),
-        };
-        let x_eq = vector(set.equilibrium, n, vec![0.0; n], "equilibrium", src)?;
-        let u_eq = vector(set.levels, na, vec![0.0; na], "levels", src)?;
-        let q = vector(set.q, n, q0, "q", src)?;
-        let r = vector(set.r, na, r0, "r", src)?;
-        if q.iter().any(|x| *x < 0.0) || r.iter().any(|x| *x <= 0.0) {
-            anyhow::bail!("{src}: `control.lqr`: q must be ≥ 0 and r > 0 (R must be invertible)");
-        }
         let wrap: Vec<bool> = m.states.iter().map(|s| s.wrap).collect();
-        let bias: Vec<f64> = m.actuators.iter().map(|a| a.bias).collect();
-        let (mut dynamics, _) = build_backend(spec, backend)?;
-        let eps = match backend {
-            Backend::Reference => 1e-6,
-            Backend::Rapier => 1e-3,
-        };
-        let mut f = |x: &[f64], u: &[f64]| -> Vec<f64> {
-            dynamics.reset(x);
-            let levels: Vec<f64> = u.iter().zip(&bias).map(|(u, b)| u + b).collect();
-            dynamics.step(&levels);
-            let mut out = vec![0.0; n];
-            dynamics.state(&mut out);
-            out
-        };
-        let diff = |p: &[f64], q: &[f64], j: usize| {
-            let d = p[j] - q[j];
-            if wrap[j] { wrap_angle(d) } else { d }
-        };
-        let mut a = DMatrix::zeros(n, n);
-        for i in 0..n {
-            let (mut xp, mut xm) = (x_eq.clone(), x_eq.clone());
-            xp[i] += eps;
-            xm[i] -= eps;
-            let (fp, fm) = (f(&xp, &u_eq), f(&xm, &u_eq));
-            for j in 0..n {
-                a[(j, i)] = diff(&fp, &fm, j) / (2.0 * eps);
-            }
-        }
-        let mut b = DMatrix::zeros(n, na);
-        for i in 0..na {
-            // A step in the level big enough to be seen through f32 forces.
-            let du = eps * 10.0f64.max(u_eq[i].abs());
-            let (mut up, mut um) = (u_eq.clone(), u_eq.clone());
-            up[i] += du;
-            um[i] -= du;
-            let (fp, fm) = (f(&x_eq, &up), f(&x_eq, &um));
-            for j in 0..n {
-                b[(j, i)] = diff(&fp, &fm, j) / (2.0 * du);
-            }
-        }
-        if a.iter().chain(b.iter()).any(|v| !v.is_finite()) {
-            anyhow::bail!(
-                "plant `{}`: the linearisation at the equilibrium is not finite",
-                m.name
-            );
-        }
+        let lin = super::linear::linearize(spec, backend, &x_eq, &u_eq)?;
+        let (a, b) = (lin.a, lin.b);
         let k = dare_gain(&a, &b, &q, &r)
             .ok_or_else(|| anyhow::anyhow!("plant `{}`: the Riccati iteration did not converge (is the linearised plant stabilisable from its actuators?)", m.name))?;
         Ok(Lqr {

@@ -20,6 +20,7 @@
 //! all the probability on the nearest action.
 
 pub mod energy;
+pub mod linear;
 pub mod lqr;
 pub mod pid;
 

@@ -1,0 +1,195 @@
+//! `cpsbench linearize` through the real binary: the reference CartPole's
+//! A, B equal the analytic Jacobians of Gymnasium's equations, rapier's agree
+//! with them, the LQR gain is the one the `lqr` controller acts with, the
+//! ranks and eigenvalues say what the plants are, and bad input is refused.
+
+mod common;
+use std::sync::Arc;
+
+use common::*;
+use cpsbench::control::lqr::Lqr;
+use cpsbench::plant::{Backend, spec};
+
+fn json(args: &[&str]) -> serde_json::Value {
+    let d = tmpdir();
+    let out = d.path().join("lin.json");
+    let mut all = vec!["linearize"];
+    all.extend(args);
+    all.extend(["--json", out.to_str().unwrap()]);
+    let o = cpsbench(&all);
+    assert!(o.status.success(), "{args:?}: {}", stderr(&o));
+    serde_json::from_str(&std::fs::read_to_string(out).unwrap()).unwrap()
+}
+
+fn matrix(v: &serde_json::Value) -> Vec<Vec<f64>> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|r| {
+            r.as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_f64().unwrap())
+                .collect()
+        })
+        .collect()
+}
+
+/// Gymnasium's CartPole-v1 (masscart 1, masspole 0.1, half-length 0.5,
+/// g 9.8, force on the cart, explicit Euler with τ = 0.02), linearised by hand
+/// at the upright equilibrium: x' = x + τẋ, ẋ' = ẋ + τẍ, θ' = θ + τθ̇, θ̇' = θ̇ + τθ̈.
+fn cartpole_analytic() -> (Vec<Vec<f64>>, Vec<Vec<f64>>) {
+    let (mc, mp, l, g, tau) = (1.0, 0.1, 0.5, 9.8, 0.02);
+    let m = mc + mp;
+    let den = l * (4.0 / 3.0 - mp / m);
+    let (th_th, th_f) = (g / den, -1.0 / (m * den));
+    let (x_th, x_f) = (-mp * l / m * th_th, 1.0 / m - mp * l / m * th_f);
+    let a = vec![
+        vec![1.0, tau, 0.0, 0.0],
+        vec![0.0, 1.0, tau * x_th, 0.0],
+        vec![0.0, 0.0, 1.0, tau],
+        vec![0.0, 0.0, tau * th_th, 1.0],
+    ];
+    let b = vec![vec![0.0], vec![tau * x_f], vec![0.0], vec![tau * th_f]];
+    (a, b)
+}
+
+fn assert_close(what: &str, got: &[Vec<f64>], want: &[Vec<f64>], tol: f64) {
+    assert_eq!(got.len(), want.len(), "{what} rows");
+    for (i, (g, w)) in got.iter().zip(want).enumerate() {
+        for (j, (g, w)) in g.iter().zip(w).enumerate() {
+            assert!(
+                (g - w).abs() <= tol,
+                "{what}[{i}][{j}] = {g}, analytic {w} (tol {tol})"
+            );
+        }
+    }
+}
+
+#[test]
+fn cartpole_jacobians_equal_the_analytic_ones_on_both_backends() {
+    let (a, b) = cartpole_analytic();
+    let r = json(&["--plant", "cartpole", "--backend", "reference"]);
+    assert_close("A (reference)", &matrix(&r["A"]), &a, 1e-8);
+    assert_close("B (reference)", &matrix(&r["B"]), &b, 1e-8);
+    let eye: Vec<Vec<f64>> = (0..4)
+        .map(|i| (0..4).map(|j| f64::from(u8::from(i == j))).collect())
+        .collect();
+    assert_close("C", &matrix(&r["C"]), &eye, 0.0);
+    assert_eq!(matrix(&r["D"]), vec![vec![0.0]; 4]);
+    assert_eq!(r["controllability_rank"], 4);
+    assert_eq!(r["observability_rank"], 4);
+    assert_eq!(r["time"], "discrete");
+    assert_eq!(r["dt"], 0.02);
+    // Rapier integrates the same plant as rigid bodies (f32, semi-implicit
+    // Euler in 2 substeps): the same Jacobians up to the integrators'
+    // O(τ²·∂θ̈/∂θ) ≈ 0.006 difference (θ' uses the new θ̇).
+    let p = json(&["--plant", "cartpole"]);
+    assert_close("A (rapier)", &matrix(&p["A"]), &a, 1e-2);
+    assert_close("B (rapier)", &matrix(&p["B"]), &b, 1e-2);
+    // The upright pole is unstable: one open-loop eigenvalue outside the unit
+    // circle; LQR puts every closed-loop one inside.
+    let mag = |v: &serde_json::Value| -> Vec<f64> {
+        v.as_array()
+            .unwrap()
+            .iter()
+            .map(|z| z[0].as_f64().unwrap().hypot(z[1].as_f64().unwrap()))
+            .collect()
+    };
+    assert!(mag(&r["open_loop_eigenvalues"])[0] > 1.05);
+    assert!(
+        mag(&r["lqr"]["closed_loop_eigenvalues"])
+            .iter()
+            .all(|m| *m < 1.0)
+    );
+}
+
+#[test]
+fn the_gain_is_the_one_the_lqr_controller_acts_with() {
+    for plant in [
+        "cartpole",
+        "pendulum",
+        "quadrotor-2d-continuous",
+        "double-cartpole",
+    ] {
+        let r = json(&["--plant", plant]);
+        let s = Arc::new(spec::resolve(plant).unwrap());
+        let c = Lqr::from_plant(&s, Backend::Rapier).unwrap();
+        let k = matrix(&r["lqr"]["K"]);
+        for (i, row) in k.iter().enumerate() {
+            for (j, v) in row.iter().enumerate() {
+                // Equal up to JSON's float parsing (serde_json may round the last bit).
+                let w = c.k[(i, j)];
+                assert!(
+                    (v - w).abs() <= 1e-14 * w.abs().max(1.0),
+                    "{plant} K[{i}][{j}]: {v} vs {w}"
+                );
+            }
+        }
+        assert_eq!(matrix(&r["A"]).len(), c.a.nrows(), "{plant}");
+    }
+}
+
+#[test]
+fn operating_points_weights_and_plants_without_lqr() {
+    // The pendulum hanging down (θ = π) is stable: no eigenvalue outside the circle.
+    let r = json(&[
+        "--plant",
+        "pendulum",
+        "--backend",
+        "reference",
+        "--state",
+        "3.141592653589793,0",
+    ]);
+    let outside = r["open_loop_eigenvalues"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|z| z[0].as_f64().unwrap().hypot(z[1].as_f64().unwrap()) > 1.0 + 1e-9)
+        .count();
+    assert_eq!(outside, 0, "{r}");
+    // No [control.lqr]: the model without a design, unless weights are given.
+    let r = json(&["--plant", "acrobot"]);
+    assert!(r["lqr"].is_null());
+    let r = json(&["--plant", "acrobot", "--q", "1,1,1,1", "--r", "1"]);
+    assert_eq!(matrix(&r["lqr"]["K"]).len(), 1);
+    let o = cpsbench(&["linearize", "--plant", "acrobot"]);
+    assert!(stdout(&o).contains("no LQR design"), "{}", stdout(&o));
+}
+
+#[test]
+fn bad_operating_points_and_weights_are_refused() {
+    let d = tmpdir();
+    let out = d.path().join("x.json");
+    let outs = out.to_str().unwrap();
+    for (args, want) in [
+        (
+            vec!["--state", "0,0"],
+            vec!["cartpole", "has 4 states", "gives 2"],
+        ),
+        (vec!["--state", "0,0,nan,0"], vec!["finite"]),
+        (
+            vec!["--state", "0,0,x,0"],
+            vec!["--state", "`x` is not a number"],
+        ),
+        (vec!["--input", "1,2"], vec!["1 actuators", "give 2"]),
+        (vec!["--r", "0"], vec!["R must be invertible"]),
+        (vec!["--q", "1,1"], vec!["q: needs 4 values"]),
+        (vec!["--q", "1,1,-1,1"], vec!["not a weight"]),
+    ] {
+        let mut all = vec!["linearize", "--plant", "cartpole", "--json", outs];
+        all.extend(&args);
+        refused(&cpsbench(&all), &format!("{args:?}"), &want);
+        assert!(!out.exists(), "{args:?} wrote {outs}");
+    }
+    refused(
+        &cpsbench(&["linearize", "--plant", "no-such-plant"]),
+        "unknown plant",
+        &["no-such-plant"],
+    );
+    refused(
+        &cpsbench(&["linearize", "--plant", "mountain-car", "--q", "1,1"]),
+        "q without r",
+        &["needs both q and r"],
+    );
+}
