@@ -193,3 +193,95 @@ fn bad_operating_points_and_weights_are_refused() {
         &["needs both q and r"],
     );
 }
+
+/// `act --policy lqr` (and the other controllers) answers for one observation:
+/// on a continuous plant its command is u* − K x of the gain `linearize` prints.
+#[test]
+fn act_answers_for_controllers_with_the_linearised_gain() {
+    let x = [0.1, -0.2, 0.05, 0.3];
+    let r = json(&["--plant", "cartpole-continuous"]);
+    let k = matrix(&r["lqr"]["K"]);
+    let want: f64 = -k[0].iter().zip(x).map(|(k, x)| k * x).sum::<f64>();
+    let obs = x.map(|v| v.to_string()).join(",");
+    let o = cpsbench(&[
+        "act",
+        "--policy",
+        "lqr",
+        "--plant",
+        "cartpole-continuous",
+        "--obs",
+        &obs,
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let j: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let got = j["mean"][0].as_f64().unwrap();
+    assert!(
+        (got - want).abs() < 1e-9 * want.abs().max(1.0),
+        "{got} vs −Kx = {want}"
+    );
+    for (policy, plant, obs) in [
+        ("energy", "pendulum", "1,0,0"),
+        ("pid", "cartpole", "0,0,0.05,0"),
+    ] {
+        let o = cpsbench(&["act", "--policy", policy, "--plant", plant, "--obs", obs]);
+        assert!(o.status.success(), "{policy}: {}", stderr(&o));
+        assert!(
+            stdout(&o).contains(&format!("\"kind\": \"{policy}\"")),
+            "{}",
+            stdout(&o)
+        );
+    }
+    refused(
+        &cpsbench(&["act", "--policy", "lqr", "--obs", &obs]),
+        "lqr without a plant",
+        &["pass --plant"],
+    );
+    refused(
+        &cpsbench(&[
+            "act", "--policy", "energy", "--plant", "cartpole", "--obs", &obs,
+        ]),
+        "a controller the plant has no table for",
+        &["control.energy"],
+    );
+}
+
+/// `[control.pid]` on a plant with several actuators names the one it drives:
+/// without `actuator` the plant file is refused where it is read (naming the
+/// actuators), a wrong name is refused, and with it the PID runs.
+#[test]
+fn pid_on_a_two_actuator_plant_names_its_actuator() {
+    let d = tmpdir();
+    let base = std::fs::read_to_string(manifest("envs/quadrotor-2d.toml")).unwrap();
+    let write = |name: &str, pid: &str| {
+        let p = d.path().join(name);
+        std::fs::write(&p, format!("{base}\n[control.pid]\nobs = \"y\"\nrate = \"y_dot\"\nsetpoint = 0.5\nkp = 2.0\nkd = 1.0\n{pid}")).unwrap();
+        p.to_str().unwrap().to_string()
+    };
+    let missing = write("missing.toml", "");
+    refused(
+        &cpsbench(&["plants", &missing]),
+        "pid without actuator",
+        &[
+            "missing.toml",
+            "2 actuators (left_rotor, right_rotor)",
+            "set `actuator`",
+        ],
+    );
+    let wrong = write("wrong.toml", "actuator = \"tail\"\n");
+    refused(
+        &cpsbench(&["plants", &wrong]),
+        "pid with an unknown actuator",
+        &["wrong.toml", "`tail`", "left_rotor, right_rotor"],
+    );
+    let ok = write("ok.toml", "actuator = \"left_rotor\"\n");
+    let o = cpsbench(&[
+        "rollout",
+        "--plant",
+        &ok,
+        "--policy",
+        "pid",
+        "--episodes",
+        "2",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}

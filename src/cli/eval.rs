@@ -15,8 +15,9 @@ use cpsbench::train::TrainConfig;
 /// Flags of `cpsbench eval`.
 #[derive(Debug, Args)]
 pub struct EvalArgs {
-    /// A policy file written by `cpsbench train` (policy_*.safetensors), `lqr` (the plant's LQR
-    /// controller, computed from its linearisation; needs --plant), or an ONNX model
+    /// A policy file written by `cpsbench train` (policy_*.safetensors), a classical controller
+    /// of the plant (`lqr` from its linearisation, `energy` swing-up/pumping, `pid` cascade;
+    /// needs --plant and the plant file's [control.*] table), or an ONNX model
     /// (FILE.onnx: input float32 [batch, obs_dim], output logits [batch, num_actions], or
     /// probabilities when the output's name contains `prob`; see the README).
     #[arg(long)]
@@ -356,7 +357,8 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
 /// Flags of `cpsbench act`.
 #[derive(Debug, Args)]
 pub struct ActArgs {
-    /// A policy file written by `cpsbench train`, or an ONNX model (FILE.onnx, needs --plant).
+    /// A policy file written by `cpsbench train`, an ONNX model (FILE.onnx, needs --plant), or a
+    /// classical controller (`lqr`, `energy`, `pid`; needs --plant): its command for --obs.
     #[arg(long)]
     pub policy: PathBuf,
     /// Plant the ONNX model acts on (checks its shapes); our own files know their plant.
@@ -375,7 +377,13 @@ pub struct ActArgs {
 
 /// Runs `cpsbench act`: prints π(·|obs) (and a VQC's raw readout) as JSON.
 pub fn run_act(a: ActArgs) -> anyhow::Result<()> {
-    let mut policy = if onnx::is_onnx_path(&a.policy) || a.plant.is_some() {
+    let controller = a
+        .policy
+        .to_str()
+        .filter(|p| cpsbench::control::CONTROLLERS.contains(p));
+    let mut policy = if let Some(c) = controller {
+        open_controller(c, a.plant.as_deref(), Backend::default())?.policy
+    } else if onnx::is_onnx_path(&a.policy) || a.plant.is_some() {
         open_policy(&a.policy, a.plant.as_deref())?.policy
     } else {
         store::load(&a.policy)?.policy

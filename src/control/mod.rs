@@ -60,12 +60,18 @@ pub fn build(
 /// `[control.NAME]` names a controller and holds only that controller's keys,
 /// so a misspelt table or key is an error at load, not settings silently
 /// ignored until (or even when) the controller runs.
-pub fn check_tables(control: &toml::Table) -> Result<(), String> {
+pub fn check_tables(control: &toml::Table, actuators: &[&str]) -> Result<(), String> {
     for (name, v) in control {
         let checked = match name.as_str() {
             "lqr" => v.clone().try_into::<lqr::Settings>().map(drop),
             "energy" => v.clone().try_into::<energy::Settings>().map(drop),
-            "pid" => v.clone().try_into::<pid::LoopSettings>().map(drop),
+            "pid" => match v.clone().try_into::<pid::LoopSettings>() {
+                Ok(s) => {
+                    pid::check_actuator(&s, actuators)?;
+                    Ok(())
+                }
+                Err(e) => Err(e),
+            },
             _ => {
                 return Err(format!(
                     "`[control.{name}]` is not a controller's table (known: {})",

@@ -46,6 +46,30 @@ pub(crate) struct LoopSettings {
     limit: Option<f64>,
     #[serde(default)]
     inner: Option<Box<LoopSettings>>,
+    /// The actuator the PID drives (needed when the plant has several; the
+    /// others are held at 0).
+    #[serde(default)]
+    actuator: Option<String>,
+}
+
+/// Checks `control.pid.actuator` against the plant's actuators (by name),
+/// where the plant file is read, so the mistake is named before any run.
+pub(crate) fn check_actuator(s: &LoopSettings, actuators: &[&str]) -> Result<(), String> {
+    if s.inner.as_ref().is_some_and(|i| i.actuator.is_some()) {
+        return Err("`control.pid.inner.actuator`: the actuator is the outer loop's setting (`control.pid.actuator`)".into());
+    }
+    match &s.actuator {
+        Some(a) if !actuators.contains(&a.as_str()) => Err(format!(
+            "`control.pid.actuator` names `{a}`, which the plant does not have (actuators: {})",
+            actuators.join(", ")
+        )),
+        None if actuators.len() > 1 => Err(format!(
+            "`control.pid`: the plant has {} actuators ({}): set `actuator` to the one the PID drives",
+            actuators.len(),
+            actuators.join(", ")
+        )),
+        _ => Ok(()),
+    }
 }
 
 /// One resolved loop and its state.
@@ -93,6 +117,9 @@ pub struct Pid {
     dt: f64,
     obs_dim: usize,
     emit: super::Emit,
+    /// Index of the driven actuator; `u` holds every actuator's level.
+    actuator: usize,
+    u: Vec<f64>,
 }
 
 impl Pid {
@@ -105,7 +132,19 @@ impl Pid {
             "pid",
             "PID needs the observation it regulates and its gains",
         )?;
-        super::one_actuator(spec, "PID")?;
+        if m.actuators.is_empty() {
+            anyhow::bail!(
+                "plant `{}` has no actuators: PID has nothing to drive",
+                m.name
+            );
+        }
+        let names: Vec<&str> = m.actuators.iter().map(|a| a.name.as_str()).collect();
+        check_actuator(&set, &names).map_err(|e| anyhow::anyhow!("{src}: {e}"))?;
+        let actuator = set
+            .actuator
+            .as_ref()
+            .and_then(|a| names.iter().position(|n| n == a))
+            .unwrap_or(0);
         let obs = |name: &str, field: &str| {
             m.observations
                 .iter()
@@ -163,7 +202,9 @@ impl Pid {
             inner,
             dt: spec.dt(),
             obs_dim: m.observations.len(),
-            emit: super::Emit::new(spec, vec![1.0]),
+            emit: super::Emit::new(spec, vec![1.0; m.actuators.len()]),
+            actuator,
+            u: vec![0.0; m.actuators.len()],
         })
     }
 
@@ -206,6 +247,7 @@ impl crate::policy::Inference for Pid {
     }
     fn logits(&mut self, obs: &[f64], _noise: Option<&mut Rng>, logits: &mut [f64]) {
         let u = self.command(obs);
-        self.emit.write(&[u], logits);
+        self.u[self.actuator] = u;
+        self.emit.write(&self.u, logits);
     }
 }

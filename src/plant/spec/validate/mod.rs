@@ -114,7 +114,9 @@ pub(super) fn validate(f: &PlantFile, source: &str, text: &str) -> Result<PlantM
     let constraints = cx.terminations(&f.constraint, true, &bodies, &states, &actuators)?;
     cx.reward(&f.reward, states.len(), actuators.len())?;
     if let Some(c) = &f.control {
-        crate::control::check_tables(c).map_err(|m| cx.at_line(cx.line_of_table("control"), m))?;
+        let names: Vec<&str> = actuators.iter().map(|a| a.name.as_str()).collect();
+        crate::control::check_tables(c, &names)
+            .map_err(|m| cx.at_line(cx.line_of_table("control"), m))?;
     }
     let noop_action = actions
         .iter()
