@@ -27,7 +27,7 @@ SCALAR_OPTIONS = ("sigma", "sensor_dropout", "actuator_dropout", "actuator_satur
 INTEGER_OPTIONS = {"sensor_delay": _native.MAX_SENSOR_DELAY}
 #: Options whose value is a list of tables (dicts), as `--fault`, `--disturb`
 #: and `--perturb` take them: the fault taxonomy, physical disturbances and
-#: model mismatch (see the README's "CPS challenges").
+#: model mismatch (see docs/src/how-to/faults-and-challenges.md).
 TABLE_OPTIONS = ("faults", "disturbances", "perturbations")
 #: Every noise and fault option, for error messages and documentation.
 NOISE_OPTIONS = (

@@ -19,7 +19,7 @@ pub struct EvalArgs {
     /// of the plant (`lqr` from its linearisation, `energy` swing-up/pumping, `pid` cascade;
     /// needs --plant and the plant file's [control.*] table), or an ONNX model
     /// (FILE.onnx: input float32 [batch, obs_dim], output logits [batch, num_actions], or
-    /// probabilities when the output's name contains `prob`; see the README).
+    /// probabilities when the output's name contains `prob`; see docs/src/tutorials/onnx-agent.md).
     #[arg(long)]
     pub policy: PathBuf,
     /// Plant to evaluate on; default: the plant the policy was trained on (required for ONNX).

@@ -48,7 +48,7 @@ pub struct RolloutArgs {
     /// `scripted:FILE` (one action index per line; on a continuous plant one line of
     /// comma-separated commands per step, one per actuator), a trained `policy_*.safetensors` file,
     /// or an ONNX model `FILE.onnx` (input float32 [batch, obs_dim], output logits
-    /// [batch, num_actions]; see the README).
+    /// [batch, num_actions]; see docs/src/tutorials/onnx-agent.md).
     #[arg(long, default_value = "random")]
     pub policy: String,
     /// Take the most probable action of a trained (or ONNX) policy instead of sampling.
