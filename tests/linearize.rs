@@ -70,8 +70,8 @@ fn assert_close(what: &str, got: &[Vec<f64>], want: &[Vec<f64>], tol: f64) {
 fn cartpole_jacobians_equal_the_analytic_ones_on_both_backends() {
     let (a, b) = cartpole_analytic();
     let r = json(&["--plant", "cartpole", "--backend", "reference"]);
-    assert_close("A (reference)", &matrix(&r["A"]), &a, 1e-8);
-    assert_close("B (reference)", &matrix(&r["B"]), &b, 1e-8);
+    assert_close("A (reference)", &matrix(&r["A"]), &a, 1e-10);
+    assert_close("B (reference)", &matrix(&r["B"]), &b, 1e-10);
     let eye: Vec<Vec<f64>> = (0..4)
         .map(|i| (0..4).map(|j| f64::from(u8::from(i == j))).collect())
         .collect();

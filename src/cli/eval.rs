@@ -16,7 +16,8 @@ use cpsbench::train::TrainConfig;
 #[derive(Debug, Args)]
 pub struct EvalArgs {
     /// A policy file written by `cpsbench train` (policy_*.safetensors), a classical controller
-    /// of the plant (`lqr` from its linearisation, `energy` swing-up/pumping, `pid` cascade;
+    /// of the plant (`lqr` from its linearisation, `lqi` with integral action, `energy`
+    /// swing-up/pumping, `pid` cascade;
     /// needs --plant and the plant file's [control.*] table), or an ONNX model
     /// (FILE.onnx: input float32 [batch, obs_dim], output logits [batch, num_actions], or
     /// probabilities when the output's name contains `prob`; see docs/src/tutorials/onnx-agent.md).
@@ -358,7 +359,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
 #[derive(Debug, Args)]
 pub struct ActArgs {
     /// A policy file written by `cpsbench train`, an ONNX model (FILE.onnx, needs --plant), or a
-    /// classical controller (`lqr`, `energy`, `pid`; needs --plant): its command for --obs.
+    /// classical controller (`lqr`, `lqi`, `energy`, `pid`; needs --plant): its command for --obs.
     #[arg(long)]
     pub policy: PathBuf,
     /// Plant the ONNX model acts on (checks its shapes); our own files know their plant.

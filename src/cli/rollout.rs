@@ -44,7 +44,8 @@ pub struct RolloutArgs {
     /// box), `zero` (the no-op action, or action 0; the zero command), `lqr`
     /// (LQR from the plant's linearisation at its `[control.lqr]` equilibrium, the action
     /// nearest to its command on a discrete plant), `energy` (swing-up / pumping from the
-    /// plant's `[control.energy]`), `pid` (the `[control.pid]` cascade),
+    /// plant's `[control.energy]`), `pid` (the `[control.pid]` cascade), `lqi` (LQR with
+    /// integral action on `[control.lqi]`'s outputs),
     /// `scripted:FILE` (one action index per line; on a continuous plant one line of
     /// comma-separated commands per step, one per actuator), a trained `policy_*.safetensors` file,
     /// or an ONNX model `FILE.onnx` (input float32 [batch, obs_dim], output logits

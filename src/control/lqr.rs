@@ -96,6 +96,17 @@ pub(crate) struct Design {
     settings: Settings,
 }
 
+impl Design {
+    /// The state estimate `[control.lqr]`'s `state_map` describes.
+    pub(crate) fn state_estimate(&self, spec: &PlantSpec) -> anyhow::Result<StateEstimate> {
+        StateEstimate::with_map(
+            spec.model(),
+            &self.settings.state_map,
+            &format!("{}: `control.lqr.state_map`", spec.source),
+        )
+    }
+}
+
 /// Reads and checks `[control.lqr]` (defaults: x* = 0, u* = 0, Q and R from
 /// the quadratic reward, else 1).
 pub(crate) fn design(spec: &PlantSpec) -> anyhow::Result<Design> {

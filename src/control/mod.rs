@@ -21,13 +21,14 @@
 
 pub mod energy;
 pub mod linear;
+pub mod lqi;
 pub mod lqr;
 pub mod pid;
 
 use crate::plant::model::{ObsFn, PlantModel};
 
 /// Controller names `--policy` and matrix agents accept.
-pub const CONTROLLERS: &[&str] = &["lqr", "energy", "pid"];
+pub const CONTROLLERS: &[&str] = &["lqr", "energy", "pid", "lqi"];
 
 /// How reports name controller `name`.
 pub fn label(name: &str) -> String {
@@ -35,6 +36,7 @@ pub fn label(name: &str) -> String {
         "lqr" => "LQR".into(),
         "pid" => "PID".into(),
         "energy" => "energy swing-up / pumping".into(),
+        "lqi" => "LQI (LQR + integral action)".into(),
         other => other.to_string(),
     }
 }
@@ -49,6 +51,7 @@ pub fn build(
         "lqr" => Ok(Box::new(lqr::Lqr::from_plant(spec, backend)?)),
         "energy" => Ok(Box::new(energy::Energy::from_plant(spec, backend)?)),
         "pid" => Ok(Box::new(pid::Pid::from_plant(spec)?)),
+        "lqi" => Ok(Box::new(lqi::Lqi::from_plant(spec, backend)?)),
         _ => anyhow::bail!(
             "unknown controller `{name}` (known: {})",
             CONTROLLERS.join(", ")
@@ -65,6 +68,7 @@ pub fn check_tables(control: &toml::Table, actuators: &[&str]) -> Result<(), Str
         let checked = match name.as_str() {
             "lqr" => v.clone().try_into::<lqr::Settings>().map(drop),
             "energy" => v.clone().try_into::<energy::Settings>().map(drop),
+            "lqi" => v.clone().try_into::<lqi::Settings>().map(drop),
             "pid" => match v.clone().try_into::<pid::LoopSettings>() {
                 Ok(s) => {
                     pid::check_actuator(&s, actuators)?;
