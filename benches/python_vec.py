@@ -104,7 +104,7 @@ def peers(threads: int):
     return out
 
 
-def ppo_steps_per_second(path: str, n: int, steps: int, threads: int) -> float:
+def ppo_steps_per_second(path: str, n: int, steps: int, threads: int, batch: int = 64, epochs: int = 10) -> float:
     """SB3 PPO, end to end (rollouts and updates), on one path; steps per second."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.env_util import make_vec_env as sb3_make_vec_env
@@ -117,7 +117,10 @@ def ppo_steps_per_second(path: str, n: int, steps: int, threads: int) -> float:
         venv = sb3_make_vec_env("cpsbench/CartPole-v1", n_envs=n, seed=0)
     else:
         venv = sb3_make_vec_env("CartPole-v1", n_envs=n, seed=0)
-    model = PPO("MlpPolicy", venv, n_steps=max(16, 2048 // n), seed=0, device="cpu")
+    n_steps = max(16, 2048 // n)
+    model = PPO(
+        "MlpPolicy", venv, n_steps=n_steps, batch_size=min(batch, n * n_steps), n_epochs=epochs, seed=0, device="cpu"
+    )
     model.learn(n * model.n_steps)  # warm-up: one rollout and update
     start = time.perf_counter()
     model.learn(steps, reset_num_timesteps=False)
@@ -130,6 +133,8 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=2.0, help="stepping time per measurement")
     ap.add_argument("--ppo-steps", type=int, default=40_000, help="SB3 PPO steps per path (0: skip)")
     ap.add_argument("--ppo-envs", type=int, default=8, help="sub-envs for SB3 PPO")
+    ap.add_argument("--ppo-batch", type=int, default=64, help="PPO minibatch size (SB3's default 64)")
+    ap.add_argument("--ppo-epochs", type=int, default=10, help="PPO epochs per update (SB3's default 10)")
     ap.add_argument("--out", default="results/python_vec", help="folder for table.md, steps_per_second.csv, meta.json")
     a = ap.parse_args()
     sizes = [int(s) for s in a.sizes.split(",")]
@@ -164,12 +169,12 @@ def main() -> None:
         paths = ["cpsbench SB3 adapter", "SB3 DummyVecEnv (cpsbench)", "SB3 DummyVecEnv (gymnasium)"]
         # One stepping thread: torch uses the cores, and a second stepping thread competes with it
         # (measured: 1,335 steps/s with 2 threads against 1,719 with 1 on this 2-core machine).
-        ppo = {p: ppo_steps_per_second(p, a.ppo_envs, a.ppo_steps, 1) for p in paths}
+        ppo = {p: ppo_steps_per_second(p, a.ppo_envs, a.ppo_steps, 1, a.ppo_batch, a.ppo_epochs) for p in paths}
         for p, v in ppo.items():
             print(f"{'SB3 PPO on ' + p:>40}  {v:>10,.0f} steps/s", flush=True)
         lines += [
             "",
-            f"| SB3 PPO end to end ({a.ppo_envs} envs, {a.ppo_steps} steps, CPU) | steps/s | ÷ DummyVecEnv (gymnasium) |",
+            f"| SB3 PPO end to end ({a.ppo_envs} envs, {a.ppo_steps} steps, minibatch {a.ppo_batch}, {a.ppo_epochs} epochs, CPU) | steps/s | ÷ DummyVecEnv (gymnasium) |",
             "|---|--:|--:|",
         ]
         for p, v in ppo.items():
@@ -192,6 +197,8 @@ def main() -> None:
         "seconds_per_measurement": a.seconds,
         "ppo_steps": a.ppo_steps,
         "ppo_envs": a.ppo_envs,
+        "ppo_batch": a.ppo_batch,
+        "ppo_epochs": a.ppo_epochs,
     }
     for mod in ("stable_baselines3", "torch"):
         try:
