@@ -343,7 +343,7 @@ fn greedy_non_paper_multi_plant_report() {
     }
     let md = std::fs::read_to_string(dir.join("report/summary.md")).unwrap();
     assert!(md.contains("## Plant `cartpole`") && md.contains("## Plant `acrobot`"));
-    assert!(!md.contains("**sampled**") && md.contains("**greedy** actions"));
+    assert!(!md.contains("**sampled**") && md.contains("**deterministic** actions"));
     assert!(
         !md.contains("Paper"),
         "no paper columns outside the paper's study"
