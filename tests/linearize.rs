@@ -285,3 +285,36 @@ fn pid_on_a_two_actuator_plant_names_its_actuator() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
 }
+
+/// `cpsbench plants NAME` prints the whole model under the card: states with
+/// their process noise, observations with their functions and noise, reward,
+/// terminations, controllers and the protocol's reference scores.
+#[test]
+fn the_plant_card_prints_the_whole_model() {
+    let o = cpsbench(&["plants", "pendulum"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let t = stdout(&o);
+    for want in [
+        "States x (unit, initial range, process noise w_t std per step):",
+        "Observation y = h(x) + v",
+        "cos theta",
+        "sin theta",
+        "Reward: quadratic",
+        "Controllers ([control.*], --policy): ",
+        "Reference scores (protocol v1",
+        "  hard   random ",
+    ] {
+        assert!(t.contains(want), "missing {want:?} in:\n{t}");
+    }
+    let d = tmpdir();
+    let own = d.path().join("mine.toml");
+    let text = std::fs::read_to_string(manifest("envs/pendulum.toml")).unwrap();
+    std::fs::write(&own, text.replace("\n[", "\n# edited\n[")).unwrap();
+    let o = cpsbench(&["plants", own.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("Reference scores: none for this file"),
+        "{}",
+        stdout(&o)
+    );
+}

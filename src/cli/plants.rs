@@ -37,6 +37,33 @@ pub fn run(a: PlantsArgs) -> anyhow::Result<()> {
             let s = spec::resolve(&p)?;
             println!("{}\n", s.card());
             print!("{}", s.facts());
+            // The fixed anchors every normalised score of this plant file reads.
+            let mut refs = Vec::new();
+            for level in cpsbench::protocol::LEVELS {
+                if let Some(r) = cpsbench::protocol::reference(&p, level)? {
+                    let cls = match (&r.classical, r.classical_return) {
+                        (Some(c), Some(v)) => format!("{v:.2} ({c})"),
+                        _ => "—".into(),
+                    };
+                    refs.push(format!(
+                        "  {level:<6} random {:.2}, best classical {cls}",
+                        r.random
+                    ));
+                }
+            }
+            if refs.is_empty() {
+                println!(
+                    "Reference scores: none for this file (its anchors are computed by the protocol when scored)"
+                );
+            } else {
+                println!(
+                    "Reference scores (protocol v{}, `cpsbench protocol`):",
+                    cpsbench::protocol::VERSION
+                );
+                for r in refs {
+                    println!("{r}");
+                }
+            }
         }
     }
     Ok(())
