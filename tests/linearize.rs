@@ -77,6 +77,25 @@ fn cartpole_jacobians_equal_the_analytic_ones_on_both_backends() {
         .collect();
     assert_close("C", &matrix(&r["C"]), &eye, 0.0);
     assert_eq!(matrix(&r["D"]), vec![vec![0.0]; 4]);
+    // Continuous time, from the reference's ODE: A_c, B_c of the linearised
+    // equations, and the Euler step's A = I + τ A_c, B = τ B_c.
+    let (ac, bc) = (matrix(&r["continuous"]["A"]), matrix(&r["continuous"]["B"]));
+    let tau = 0.02;
+    let want_ac: Vec<Vec<f64>> = (0..4)
+        .map(|i| {
+            (0..4)
+                .map(|j| (a[i][j] - f64::from(u8::from(i == j))) / tau)
+                .collect()
+        })
+        .collect();
+    let want_bc: Vec<Vec<f64>> = b.iter().map(|r| vec![r[0] / tau]).collect();
+    assert_close("A_c", &ac, &want_ac, 1e-8);
+    assert_close("B_c", &bc, &want_bc, 1e-8);
+    assert_eq!(ac[0][1], 1.0);
+    assert!(
+        json(&["--plant", "cartpole"])["continuous"].is_null(),
+        "rapier has no ODE"
+    );
     assert_eq!(r["controllability_rank"], 4);
     assert_eq!(r["observability_rank"], 4);
     assert_eq!(r["time"], "discrete");

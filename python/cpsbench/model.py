@@ -40,7 +40,9 @@ def model(
     ``x``/``u`` (the operating point), ``dt``, ``controllability_rank``,
     ``observability_rank``, ``open_loop_eigenvalues`` (complex array) and
     ``lqr`` (``K``, ``closed_loop_eigenvalues``, ``q``, ``r``; None without
-    weights): the same numbers as ``cpsbench linearize --json``.
+    weights) and ``continuous`` (``A``, ``B`` of ẋ = A_c x + B_c u where the
+    backend integrates a known ODE, e.g. the reference CartPole; else None):
+    the same numbers as ``cpsbench linearize --json``.
     """
     as_list = lambda v: None if v is None else [float(x) for x in v]  # noqa: E731
     raw = json.loads(
@@ -51,6 +53,8 @@ def model(
     for k in _MATRICES:
         n_cols = len(raw["inputs"]) if k in ("B", "D") else len(raw["states"])
         raw[k] = np.array(raw[k], dtype=np.float64).reshape(len(raw[k]), n_cols)
+    if raw["continuous"] is not None:
+        raw["continuous"] = {k: np.array(v, dtype=np.float64) for k, v in raw["continuous"].items()}
     eig = lambda v: np.array([complex(a, b) for a, b in v])  # noqa: E731
     raw["open_loop_eigenvalues"] = eig(raw["open_loop_eigenvalues"])
     if raw["lqr"] is not None:

@@ -16,6 +16,9 @@ def test_model_equals_the_cli_and_the_analytic_cartpole(tmp_path, cpsbench_bin):
     # Gymnasium's CartPole: ∂θ̈/∂θ = g / (l (4/3 − m_p/M)) at the top, times τ.
     assert m["A"][3, 2] == pytest.approx(0.02 * 9.8 / (0.5 * (4 / 3 - 0.1 / 1.1)), abs=1e-8)
     assert m["controllability_rank"] == 4 and m["observability_rank"] == 4
+    # Continuous time from the reference's ODE; the Euler step is A = I + τ A_c.
+    np.testing.assert_allclose(m["A"], np.eye(4) + 0.02 * m["continuous"]["A"], atol=1e-10)
+    assert cpsbench.model("cartpole")["continuous"] is None
     assert abs(m["open_loop_eigenvalues"][0]) > 1.05
     assert np.all(np.abs(m["lqr"]["closed_loop_eigenvalues"]) < 1)
     out = tmp_path / "lin.json"

@@ -127,6 +127,16 @@ fn text(l: &Linearization, design: Option<&LqrDesign>) -> String {
         l.outputs.len(),
         l.inputs.len()
     ));
+    match &l.continuous {
+        Some((ac, bc)) => {
+            s.push_str("continuous time, ẋ = A_c x + B_c u (the backend's ODE):\n");
+            s.push_str(&matrix("A_c = ∂F/∂x", &rows(ac), &l.states, &l.states));
+            s.push_str(&matrix("B_c = ∂F/∂u", &rows(bc), &l.states, &l.inputs));
+        }
+        None => s.push_str(
+            "continuous time: not available (this backend integrates no closed-form ODE; --backend reference where the plant has one)\n",
+        ),
+    }
     let n = l.states.len();
     s.push_str(&format!(
         "controllability rank {} of {n}, observability rank {} of {n}\n",

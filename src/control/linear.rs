@@ -51,6 +51,9 @@ pub struct Linearization {
     pub c: DMatrix<f64>,
     /// ∂h/∂u (outputs × inputs): zero, no observation reads an input.
     pub d: DMatrix<f64>,
+    /// Continuous-time (A_c, B_c) = (∂F/∂x, ∂F/∂u) of ẋ = F(x, u), where the
+    /// backend integrates a known ODE (the reference CartPole); `None` elsewhere.
+    pub continuous: Option<(DMatrix<f64>, DMatrix<f64>)>,
 }
 
 /// x*, u*, diag Q, diag R.
@@ -208,6 +211,36 @@ pub fn linearize(
             m.name
         );
     }
+    // The continuous-time model, where the backend knows its ODE.
+    let levels = |u: &[f64]| -> Vec<f64> { u.iter().zip(&bias).map(|(u, b)| u + b).collect() };
+    let continuous = match dynamics.derivative(x, &levels(u)) {
+        None => None,
+        Some(_) => {
+            let mut ac = DMatrix::zeros(n, n);
+            let mut bc = DMatrix::zeros(n, na);
+            let d = |x: &[f64], u: &[f64]| dynamics.derivative(x, &levels(u)).unwrap_or_default();
+            for i in 0..n {
+                let (mut xp, mut xm) = (x.to_vec(), x.to_vec());
+                xp[i] += eps;
+                xm[i] -= eps;
+                let (fp, fm) = (d(&xp, u), d(&xm, u));
+                for j in 0..n {
+                    ac[(j, i)] = (fp[j] - fm[j]) / (2.0 * eps);
+                }
+            }
+            for i in 0..na {
+                let du = eps * 10.0f64.max(u[i].abs());
+                let (mut up, mut um) = (u.to_vec(), u.to_vec());
+                up[i] += du;
+                um[i] -= du;
+                let (fp, fm) = (d(x, &up), d(x, &um));
+                for j in 0..n {
+                    bc[(j, i)] = (fp[j] - fm[j]) / (2.0 * du);
+                }
+            }
+            Some((ac, bc))
+        }
+    };
     let mut c = DMatrix::zeros(m.observations.len(), n);
     for (k, o) in m.observations.iter().enumerate() {
         let s = x[o.state];
@@ -228,6 +261,7 @@ pub fn linearize(
         u: u.to_vec(),
         eps,
         d: DMatrix::zeros(m.observations.len(), na),
+        continuous,
         a,
         b,
         c,
@@ -334,6 +368,10 @@ impl Linearization {
             "B": rows(&self.b),
             "C": rows(&self.c),
             "D": rows(&self.d),
+            "continuous": self.continuous.as_ref().map(|(ac, bc)| serde_json::json!({
+                "A": rows(ac),
+                "B": rows(bc),
+            })),
             "controllability_rank": self.controllability_rank(),
             "observability_rank": self.observability_rank(),
             "open_loop_eigenvalues": eig(eigenvalues(&self.a)),

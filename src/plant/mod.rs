@@ -50,6 +50,12 @@ pub trait Dynamics: Send {
     fn push(&mut self, _wrench: &Wrench) -> bool {
         false
     }
+    /// The continuous-time derivative ẋ = F(x, levels) where the backend
+    /// integrates a known ODE (a closed-form reference), for the model's
+    /// continuous-time linearisation; `None` where it does not (rapier).
+    fn derivative(&self, _state: &[f64], _levels: &[f64]) -> Option<Vec<f64>> {
+        None
+    }
 }
 
 impl Dynamics for rapier::RapierPlant {

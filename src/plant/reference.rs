@@ -127,6 +127,10 @@ impl Dynamics for CartPole {
     fn set_state(&mut self, state: &[f64]) {
         self.state.copy_from_slice(&state[..4]);
     }
+    fn derivative(&self, state: &[f64], levels: &[f64]) -> Option<Vec<f64>> {
+        let s = [state[0], state[1], state[2], state[3]];
+        Some(CartPole::derivative(self, s, levels[self.force_actuator]).to_vec())
+    }
     fn state(&self, out: &mut [f64]) {
         out[..4].copy_from_slice(&self.state);
     }
