@@ -183,28 +183,7 @@ pub fn linearize(
         let d = p[j] - q[j];
         if wrap[j] { wrap_angle(d) } else { d }
     };
-    let mut a = DMatrix::zeros(n, n);
-    for i in 0..n {
-        let (mut xp, mut xm) = (x.to_vec(), x.to_vec());
-        xp[i] += eps;
-        xm[i] -= eps;
-        let (fp, fm) = (f(&xp, u), f(&xm, u));
-        for j in 0..n {
-            a[(j, i)] = diff(&fp, &fm, j) / (2.0 * eps);
-        }
-    }
-    let mut b = DMatrix::zeros(n, na);
-    for i in 0..na {
-        // A step in the level big enough to be seen through f32 forces.
-        let du = eps * 10.0f64.max(u[i].abs());
-        let (mut up, mut um) = (u.to_vec(), u.to_vec());
-        up[i] += du;
-        um[i] -= du;
-        let (fp, fm) = (f(x, &up), f(x, &um));
-        for j in 0..n {
-            b[(j, i)] = diff(&fp, &fm, j) / (2.0 * du);
-        }
-    }
+    let (a, b) = jacobians(&mut f, x, u, eps, &diff);
     if a.iter().chain(b.iter()).any(|v| !v.is_finite()) {
         anyhow::bail!(
             "plant `{}`: the linearisation at the operating point is not finite",
@@ -216,29 +195,10 @@ pub fn linearize(
     let continuous = match dynamics.derivative(x, &levels(u)) {
         None => None,
         Some(_) => {
-            let mut ac = DMatrix::zeros(n, n);
-            let mut bc = DMatrix::zeros(n, na);
-            let d = |x: &[f64], u: &[f64]| dynamics.derivative(x, &levels(u)).unwrap_or_default();
-            for i in 0..n {
-                let (mut xp, mut xm) = (x.to_vec(), x.to_vec());
-                xp[i] += eps;
-                xm[i] -= eps;
-                let (fp, fm) = (d(&xp, u), d(&xm, u));
-                for j in 0..n {
-                    ac[(j, i)] = (fp[j] - fm[j]) / (2.0 * eps);
-                }
-            }
-            for i in 0..na {
-                let du = eps * 10.0f64.max(u[i].abs());
-                let (mut up, mut um) = (u.to_vec(), u.to_vec());
-                up[i] += du;
-                um[i] -= du;
-                let (fp, fm) = (d(x, &up), d(x, &um));
-                for j in 0..n {
-                    bc[(j, i)] = (fp[j] - fm[j]) / (2.0 * du);
-                }
-            }
-            Some((ac, bc))
+            let mut d =
+                |x: &[f64], u: &[f64]| dynamics.derivative(x, &levels(u)).unwrap_or_default();
+            let plain = |p: &[f64], q: &[f64], j: usize| p[j] - q[j];
+            Some(jacobians(&mut d, x, u, eps, &plain))
         }
     };
     let mut c = DMatrix::zeros(m.observations.len(), n);
@@ -266,6 +226,47 @@ pub fn linearize(
         b,
         c,
     })
+}
+
+/// A map (x, u) ↦ x' or ẋ.
+type OneStep<'a> = dyn FnMut(&[f64], &[f64]) -> Vec<f64> + 'a;
+/// Component j of the difference of two outputs.
+type Diff<'a> = dyn Fn(&[f64], &[f64], usize) -> f64 + 'a;
+
+/// (∂f/∂x, ∂f/∂u) of `f` at (`x`, `u`) by central differences: step `eps`
+/// in each state, and a step in each level big enough to be seen through f32
+/// forces (ε·max(10, |uᵢ|)); `diff` subtracts two outputs' component j (on
+/// the circle for wrapped angles).
+fn jacobians(
+    f: &mut OneStep<'_>,
+    x: &[f64],
+    u: &[f64],
+    eps: f64,
+    diff: &Diff<'_>,
+) -> (DMatrix<f64>, DMatrix<f64>) {
+    let (n, na) = (x.len(), u.len());
+    let mut a = DMatrix::zeros(n, n);
+    for i in 0..n {
+        let (mut xp, mut xm) = (x.to_vec(), x.to_vec());
+        xp[i] += eps;
+        xm[i] -= eps;
+        let (fp, fm) = (f(&xp, u), f(&xm, u));
+        for j in 0..n {
+            a[(j, i)] = diff(&fp, &fm, j) / (2.0 * eps);
+        }
+    }
+    let mut b = DMatrix::zeros(n, na);
+    for i in 0..na {
+        let du = eps * 10.0f64.max(u[i].abs());
+        let (mut up, mut um) = (u.to_vec(), u.to_vec());
+        up[i] += du;
+        um[i] -= du;
+        let (fp, fm) = (f(x, &up), f(x, &um));
+        for j in 0..n {
+            b[(j, i)] = diff(&fp, &fm, j) / (2.0 * du);
+        }
+    }
+    (a, b)
 }
 
 /// Rank of `m` (singular values above `tol` × the largest).
