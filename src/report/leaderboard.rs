@@ -392,22 +392,32 @@ fn markdown(agents: &[Ranked], plants: &[&str], entries: &[Entry], level: &str) 
     s
 }
 
+/// `leaderboard.csv`; a field that needs it (a source path with a comma) is quoted.
 fn csv_text(entries: &[Entry]) -> String {
-    let mut s = String::from("agent,source,actions,plant,seed,mean_return,score\n");
+    let mut w = csv::Writer::from_writer(Vec::new());
+    let header = [
+        "agent",
+        "source",
+        "actions",
+        "plant",
+        "seed",
+        "mean_return",
+        "score",
+    ];
+    // Writing to memory cannot fail.
+    let _ = w.write_record(header);
     for e in entries {
-        let _ = writeln!(
-            s,
-            "{},{},{},{},{},{:?},{}",
-            e.agent,
-            e.source,
-            e.actions,
-            e.plant,
+        let _ = w.write_record([
+            e.agent.clone(),
+            e.source.clone(),
+            e.actions.clone(),
+            e.plant.clone(),
             e.seed.map_or(String::new(), |v| v.to_string()),
-            e.mean_return,
-            e.score.map_or(String::new(), |v| format!("{v:?}"))
-        );
+            format!("{:?}", e.mean_return),
+            e.score.map_or(String::new(), |v| format!("{v:?}")),
+        ]);
     }
-    s
+    String::from_utf8(w.into_inner().unwrap_or_default()).unwrap_or_default()
 }
 
 /// The files [`write`] puts in its folder.
